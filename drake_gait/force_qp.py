@@ -1,0 +1,374 @@
+"""Contact-force optimisation, the QP (12) of Fan et al.
+
+Given the wrench ``F_des`` the fingers must apply to the object (from the
+impedance law, :mod:`drake_gait.impedance`), find fingertip forces inside
+linearised friction cones that produce it:
+
+    min_λ  α1 ‖f‖² + α2 ‖f - f_prev‖² + α3 ‖Δ‖²           (12a)
+    s.t.   Δ = F_des - G f                                  (12c)
+           f = B λ                                          (12d)
+           λ >= 0                                           (12e)
+
+(12b) is the impedance law itself and lives in :mod:`drake_gait.impedance`.
+
+Conventions (used throughout): wrenches are 6-vectors in the paper's order
+``[f_x, f_y, f_z, tau_x, tau_y, tau_z]`` -- force first -- expressed in the world
+frame W, with torque about the object's tracked origin ``p_WO``. Contact forces
+``f_i`` are the forces the fingertips apply TO the object, in W, at the contact
+points ``p_WC[i]``; ``n_W[i]`` is the unit inward normal, pointing from the
+fingertip into the object (the direction a finger pushes).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import (
+    MathematicalProgram,
+    OsqpSolver,
+    SolverOptions,
+)
+
+__all__ = [
+    "ContactForceQp",
+    "ForceQpSolution",
+    "default_osqp_options",
+    "friction_pyramid",
+    "grasp_map",
+]
+
+
+_NEXT = np.array([1, 2, 0])
+_PREV = np.array([2, 0, 1])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # Row-wise a × b for (N, 3) arrays; np.cross costs ~40 µs per call in axis bookkeeping.
+    return a[:, _NEXT] * b[:, _PREV] - a[:, _PREV] * b[:, _NEXT]
+
+
+def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangents t1, t2 (each (N, 3)) with (t1, t2, n) right-handed, for unit rows n.
+
+    t1 = z × n is horizontal whenever n is not close to vertical, so for the
+    side contacts of a grasp t2 is the vertical tangent and two pyramid edges
+    point straight up and down: the direction that carries the object's weight
+    gets the full friction coefficient. Near-vertical normals (|n_z| >= 0.9)
+    use t1 = x × n instead; the switch only happens for contacts on a top or
+    bottom face, and the chosen reference is always at least 25° from n, so
+    the cross product is never ill-conditioned.
+    """
+    t1 = np.zeros_like(n)
+    t1[:, 0], t1[:, 1] = -n[:, 1], n[:, 0]  # z × n
+    near_vertical = np.abs(n[:, 2]) >= 0.9
+    if near_vertical.any():
+        t1[near_vertical] = _cross(np.array([[1.0, 0.0, 0.0]]), n[near_vertical])
+    t1 /= np.sqrt((t1 * t1).sum(axis=1))[:, None]
+    return t1, _cross(n, t1)
+
+
+@functools.cache
+def _edge_directions(n_edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of the edge angles 2πk/n_edges (cached: they are per-tick constants)."""
+    if n_edges < 3:
+        raise ValueError(f"a friction pyramid needs at least 3 edges, got {n_edges}")
+    angles = 2.0 * np.pi * np.arange(n_edges) / n_edges
+    return np.cos(angles), np.sin(angles)
+
+
+def _friction_pyramids(n_W: np.ndarray, mu: np.ndarray, n_edges: int) -> np.ndarray:
+    """(N, 3, n_edges): :func:`friction_pyramid` for N normals at once."""
+    n = np.asarray(n_W, dtype=float).reshape(-1, 3)
+    mu = np.asarray(mu, dtype=float).reshape(n.shape[0])
+    norm = np.sqrt((n * n).sum(axis=1))
+    if not (np.isfinite(norm) & (norm >= 1e-9)).all():
+        raise ValueError(f"contact normals must be finite nonzero 3-vectors, got {n_W}")
+    if not (np.isfinite(mu) & (mu >= 0)).all():
+        raise ValueError(f"friction coefficients must be finite and >= 0, got {mu}")
+    cos, sin = _edge_directions(n_edges)
+    n = n / norm[:, None]
+    t1, t2 = _tangent_basis(n)
+    edges = n[:, :, None] + mu[:, None, None] * (t1[:, :, None] * cos + t2[:, :, None] * sin)
+    return edges / np.sqrt(1.0 + mu * mu)[:, None, None]
+
+
+def friction_pyramid(n_W: np.ndarray, mu: float, n_edges: int = 4) -> np.ndarray:
+    """B_i of (12d): the (3, n_edges) unit edges of a pyramid inscribed in the cone.
+
+    The Coulomb cone ``{f : ‖f - (n·f) n‖ <= mu n·f}`` about the unit inward
+    normal ``n_W`` is replaced by the pyramid whose edges ``n + mu t_k`` lie ON
+    the cone, at ``t_k = cos(2πk/n_edges) t1 + sin(2πk/n_edges) t2``. Every
+    nonnegative combination of the edges is therefore inside the true cone (the
+    paper's "conservative pyramid approximation", after Liu (2009)); the largest
+    cone the pyramid contains has half-angle ``atan(mu cos(π/n_edges))``, less
+    than the cone's ``atan(mu)``. A controller that wants a slip margin passes
+    a reduced ``mu``. Columns are normalised so that ``λ`` has units of newtons
+    along each edge and the QP is well scaled. ``n_W`` need not be unit length.
+    """
+    return _friction_pyramids(np.reshape(n_W, (1, 3)), np.array([mu]), n_edges)[0]
+
+
+def grasp_map(p_WC: np.ndarray, p_WO: np.ndarray) -> np.ndarray:
+    """G of (12c): (6, 3N), maps stacked contact forces ``[f_1; ...; f_N]`` to a wrench.
+
+    ``G f = Σ_i [f_i; (p_WC[i] - p_WO) × f_i]``: the net force and the torque
+    about ``p_WO``, both in W, in the paper's order. Because the forces are
+    already in W, this is the paper's grasp map with the contact-frame rotations
+    folded in.
+    """
+    p_WC = np.asarray(p_WC, dtype=float).reshape(-1, 3)
+    p_WO = np.asarray(p_WO, dtype=float).reshape(3)
+    N = p_WC.shape[0]
+    # G[row, i, col] so that the reshape puts finger i's block in columns 3i..3i+2.
+    G = np.zeros((6, N, 3))
+    G[:3] = np.eye(3)[:, None, :]
+    p_OC_W = p_WC - p_WO
+    x, y, z = p_OC_W[:, 0], p_OC_W[:, 1], p_OC_W[:, 2]
+    # The torque rows are the skew matrix [p_OC]×, so that [p_OC]× f_i = p_OC × f_i.
+    G[3, :, 1], G[3, :, 2] = -z, y
+    G[4, :, 0], G[4, :, 2] = z, -x
+    G[5, :, 0], G[5, :, 1] = -y, x
+    return G.reshape(6, 3 * N)
+
+
+def default_osqp_options() -> SolverOptions:
+    """OSQP options for :class:`ContactForceQp`, chosen by measurement.
+
+    Measured on 60 random 4-contact instances (16 λ + 6 Δ variables), against
+    an independent NNLS solve of the same problem:
+
+    - ``rho = 1``: OSQP's default initial step (0.1) needs ~175 ADMM iterations
+      here; 1.0 needs ~75, about half the solve time.
+    - ``eps_abs = eps_rel = 1e-7``: α3 = 1000 amplifies any error in Δ, so
+      OSQP's default 1e-3 leaves the optimal cost off by up to 0.7 %; at 1e-7 it
+      agrees to ~4e-7 relative for no measurable extra iterations.
+    - ``polishing = 0``: polishing bought no accuracy that the tolerances above
+      do not already give, cost 20-50 µs, and OSQP 1.x prints "Polishing not
+      needed" to stdout (regardless of ``verbose``) whenever the solution has
+      no active bound, which would flood a 1 kHz controller's console.
+    - ``warm_starting`` is left alone: Drake's OsqpSolver sets up a fresh OSQP
+      workspace on every Solve and does not use the initial guess (iteration
+      counts are identical with the exact solution passed as a guess).
+    - ``max_iter = 4000``: far above the ~100 iterations needed; an instance
+      that hits it is reported as a failure rather than hung on.
+    """
+    options = SolverOptions()
+    solver_id = OsqpSolver.id()
+    options.SetOption(solver_id, "rho", 1.0)
+    options.SetOption(solver_id, "eps_abs", 1e-7)
+    options.SetOption(solver_id, "eps_rel", 1e-7)
+    options.SetOption(solver_id, "polishing", 0)
+    options.SetOption(solver_id, "max_iter", 4000)
+    options.SetOption(solver_id, "verbose", 0)
+    return options
+
+
+@dataclass
+class ForceQpSolution:
+    """The result of one :meth:`ContactForceQp.solve`.
+
+    ``f`` (N, 3): forces the fingertips apply to the object, in W (zero rows for
+    inactive fingers); ``lam`` (N n_edges,): the pyramid coefficients λ;
+    ``delta`` (6,): the wrench residual Δ = F_des - G f of (12c), in the
+    paper's order. On failure ``success`` is False, ``f`` and ``lam`` are the
+    previous solution's and ``delta`` is ``F_des - G f_prev`` (NaN if the
+    inputs were not finite).
+    """
+
+    success: bool
+    f: np.ndarray
+    lam: np.ndarray
+    delta: np.ndarray
+
+
+class ContactForceQp:
+    """The force-optimisation QP (12), built once and re-solved every tick.
+
+    f is eliminated with (12d), f = B λ; Δ is kept as a decision variable with
+    (12c) as an equality constraint:
+
+        min_{λ, Δ}  (α1 + α2) λᵀBᵀBλ - 2 α2 f_prevᵀ B λ + α3 ‖Δ‖²
+        s.t.        G B λ + Δ = F_des,    λ >= 0.
+
+    Eliminating Δ as well (a cost in λ only) is the same problem, but its
+    Hessian carries α3 (GB)ᵀGB, whose torque rows scale with the squared lever
+    arm (~1e-3 m²) against the α1 term: OSQP then needed thousands of ADMM
+    iterations (~2 ms) and still missed the optimal cost by 3e-4 relative.
+    Keeping Δ makes the Hessian block-diagonal and well scaled (~75 iterations).
+
+    The program holds two :class:`QuadraticCost` bindings (on λ, updated per
+    tick for B and f_prev; on Δ, fixed), one :class:`LinearEqualityConstraint`
+    (12c), one :class:`BoundingBoxConstraint` (12e) and one
+    :class:`LinearConstraint` (the squeeze margin below). The Binding handles
+    are kept and their coefficients updated in place; the solver object is
+    called directly.
+
+    The breaking finger (paper §5): for each finger with ``active[i]`` False its
+    columns of G are zeroed, as in the paper, and its λ upper bound is set to 0,
+    so its force is exactly zero and the other fingers carry F_des.
+
+    Extension (not in the paper): ``f_min`` adds ``n_i · f_i >= f_min`` for each
+    active finger, a squeeze margin the controller may ask for so that no
+    holding finger unloads to zero normal force. ``f_min = 0`` is the paper's
+    QP exactly (the row is then unbounded, since every pyramid edge already has
+    a positive normal component).
+
+    A failed solve or non-finite input never raises: :meth:`solve` returns
+    ``success=False`` with ``f = f_prev`` and increments :attr:`failures`.
+    """
+
+    def __init__(
+        self,
+        n_contacts: int = 4,
+        n_edges: int = 4,
+        alpha: Sequence[float] = (0.01, 0.01, 1000.0),
+        solver_options: SolverOptions | None = None,
+    ):
+        if len(alpha) != 3 or any(not (np.isfinite(a) and a >= 0) for a in alpha):
+            raise ValueError(f"alpha must be three finite nonnegative weights, got {alpha}")
+        if n_contacts < 1 or n_edges < 3:
+            raise ValueError(f"need n_contacts >= 1 and n_edges >= 3, got {n_contacts}, {n_edges}")
+        self.n_contacts = int(n_contacts)
+        self.n_edges = int(n_edges)
+        self.alpha = tuple(float(a) for a in alpha)
+        self.failures = 0
+        n_lam = self.n_contacts * self.n_edges
+
+        self._prog = MathematicalProgram()
+        self._lam = self._prog.NewContinuousVariables(n_lam, "lambda")
+        self._delta = self._prog.NewContinuousVariables(6, "delta")
+        # Placeholder coefficients below; every solve overwrites them before solving.
+        self._force_cost = self._prog.AddQuadraticCost(
+            np.eye(n_lam), np.zeros(n_lam), self._lam, is_convex=True
+        )
+        self._slack_cost = self._prog.AddQuadraticCost(
+            2.0 * self.alpha[2] * np.eye(6), np.zeros(6), self._delta, is_convex=True
+        )
+        self._wrench = self._prog.AddLinearEqualityConstraint(
+            np.hstack([np.ones((6, n_lam)), np.eye(6)]),
+            np.zeros(6),
+            np.concatenate([self._lam, self._delta]),
+        )
+        self._bounds = self._prog.AddBoundingBoxConstraint(
+            np.zeros(n_lam), np.full(n_lam, np.inf), self._lam
+        )
+        # Row i of the squeeze constraint touches finger i's λ only.
+        finger_of_edge = np.repeat(np.arange(self.n_contacts), self.n_edges)
+        self._finger_rows = (np.arange(self.n_contacts)[:, None] == finger_of_edge).astype(float)
+        self._squeeze = self._prog.AddLinearConstraint(
+            self._finger_rows,
+            np.full(self.n_contacts, -np.inf),
+            np.full(self.n_contacts, np.inf),
+            self._lam,
+        )
+        self._solver = OsqpSolver()
+        self._options = default_osqp_options() if solver_options is None else solver_options
+        self._f_prev = np.zeros((self.n_contacts, 3))
+        self._lam_prev = np.zeros(n_lam)
+        # Scatter indices that put finger i's (3, n_edges) pyramid on B's block diagonal.
+        finger, row, edge = np.indices((self.n_contacts, 3, self.n_edges))
+        self._B_rows = 3 * finger + row
+        self._B_cols = self.n_edges * finger + edge
+
+    @property
+    def f_prev(self) -> np.ndarray:
+        """The previous solution's forces (N, 3), the f_prev of (12a); a copy."""
+        return self._f_prev.copy()
+
+    def reset(self) -> None:
+        """Forget f_prev (the α2 term then pulls towards zero force)."""
+        self._f_prev = np.zeros((self.n_contacts, 3))
+        self._lam_prev = np.zeros(self.n_contacts * self.n_edges)
+
+    def _failure(self, F_des: np.ndarray, G: np.ndarray | None) -> ForceQpSolution:
+        self.failures += 1
+        f = self._f_prev.copy()
+        delta = np.full(6, np.nan)
+        F_des = np.asarray(F_des)
+        if G is not None and F_des.shape == (6,) and np.all(np.isfinite(F_des)):
+            delta = F_des - G @ f.reshape(-1)
+        return ForceQpSolution(False, f, self._lam_prev.copy(), delta)
+
+    def solve(
+        self,
+        F_des: np.ndarray,
+        p_WC: np.ndarray,
+        n_W: np.ndarray,
+        p_WO: np.ndarray,
+        mu: float | np.ndarray,
+        active: np.ndarray,
+        f_min: float = 0.0,
+    ) -> ForceQpSolution:
+        """Solves (12) for this tick and remembers the result as the next f_prev.
+
+        Args:
+            F_des: (6,) wrench the fingers must apply to the object (paper order, W).
+            p_WC: (N, 3) contact points in W.
+            n_W: (N, 3) inward contact normals in W (normalised here).
+            p_WO: (3,) the object's tracked origin, the torque reference point.
+            mu: friction coefficient the controller assumes, scalar or (N,).
+            active: (N,) bool, False for the breaking finger I_b.
+            f_min: minimum normal force [N] for each active finger (extension;
+                0 is the paper's QP).
+        """
+        N, n_edges = self.n_contacts, self.n_edges
+        G = None
+        try:
+            F_des = np.asarray(F_des, dtype=float).reshape(-1)
+            if F_des.shape != (6,):
+                raise ValueError(f"F_des must have 6 entries, got {F_des.size}")
+            p_WC = np.asarray(p_WC, dtype=float).reshape(N, 3)
+            n_W = np.asarray(n_W, dtype=float).reshape(N, 3)
+            p_WO = np.asarray(p_WO, dtype=float).reshape(3)
+            mu = np.broadcast_to(np.asarray(mu, dtype=float), (N,))
+            active = np.asarray(active, dtype=bool).reshape(N)
+            f_min = float(f_min)
+            if not (np.all(np.isfinite(p_WC)) and np.all(np.isfinite(p_WO))):
+                raise ValueError("non-finite contact point or object origin")
+            # The paper zeroes the breaking finger's columns of G.
+            G = grasp_map(p_WC, p_WO) * np.repeat(active, 3)[None, :]
+            if not (np.all(np.isfinite(F_des)) and np.isfinite(f_min)):
+                raise ValueError("non-finite F_des or f_min")
+            # Rejects non-finite or zero normals and bad mu.
+            pyramids = _friction_pyramids(n_W, mu, n_edges)
+            B = np.zeros((3 * N, N * n_edges))
+            B[self._B_rows, self._B_cols] = pyramids
+        except (ValueError, TypeError):
+            return self._failure(F_des, G)
+
+        a1, a2, _ = self.alpha
+        f_prev = self._f_prev.reshape(-1)
+        self._force_cost.evaluator().UpdateCoefficients(
+            2.0 * (a1 + a2) * (B.T @ B),
+            -2.0 * a2 * (B.T @ f_prev),
+            a2 * float(f_prev @ f_prev),
+            is_convex=True,
+        )
+        self._wrench.evaluator().UpdateCoefficients(np.hstack([G @ B, np.eye(6)]), F_des)
+        ub = np.where(np.repeat(active, n_edges), np.inf, 0.0)
+        self._bounds.evaluator().set_bounds(np.zeros(N * n_edges), ub)
+        # n_i · f_i = n_i · B_i λ_i, and every unit edge of a pyramid about n_i has the
+        # normal component 1 / sqrt(1 + mu_i²).
+        normal_rows = self._finger_rows * (1.0 / np.sqrt(1.0 + mu * mu))[:, None]
+        squeeze_lb = np.where(active & (f_min > 0), f_min, -np.inf)
+        self._squeeze.evaluator().UpdateCoefficients(normal_rows, squeeze_lb, np.full(N, np.inf))
+
+        try:
+            result = self._solver.Solve(self._prog, None, self._options)
+        except RuntimeError:
+            return self._failure(F_des, G)
+        if not result.is_success():
+            return self._failure(F_des, G)
+        lam = result.GetSolution(self._lam)
+        if not np.all(np.isfinite(lam)):
+            return self._failure(F_des, G)
+        # ADMM meets bounds only to eps; project so λ >= 0 and inactive λ == 0 hold exactly.
+        lam = np.clip(lam, 0.0, ub)
+        f = (B @ lam).reshape(N, 3)
+        delta = F_des - G @ f.reshape(-1)
+        self._f_prev = f.copy()
+        self._lam_prev = lam.copy()
+        return ForceQpSolution(True, f, lam, delta)

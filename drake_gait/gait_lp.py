@@ -1,0 +1,137 @@
+"""The velocity-level finger-gait LP (8) of Fan et al. §4.2, on Drake's MathematicalProgram.
+
+    max_qdot  g . qdot                                   (8a), g from eq. (7)
+    s.t.      qdot_min <= qdot <= qdot_max               (8b)
+              a . qdot = 0,  a = J(q_Ib)^T n_Ib          (8c)
+              |qdot - qdot_des,prev|_inf <= sigma        (8d)
+
+(8b) and (8d) are both per-joint bounds, so they are one bounding box, their intersection.
+The program is built once; a tick only rewrites coefficients and bounds.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import ClpSolver, MathematicalProgram, MathematicalProgramResult
+
+# |a| (metres per radian for a = J^T n) below which (8c) is vacuous. Any real finger's lever
+# arm is many orders above this; normalising a smaller vector would turn rounding noise into
+# a random hyperplane that can miss the box.
+_A_NEGLIGIBLE = 1e-12
+
+# Largest residual of (8c) (with a normalised) and of the box accepted from the solver. CLP's
+# own primal tolerance is 1e-7 in absolute terms, coarse against a box 2 sigma = 4e-3 wide.
+_CONSTRAINT_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class GaitLpSolution:
+    """One tick's outcome of LP (8).
+
+    Attributes:
+        success: False when the LP was infeasible, the solver failed, or an input was not
+            finite; qdot_des then repeats the previous command.
+        qdot_des: (3,) desired joint velocities of the gaiting finger, rad/s.
+        quality_rate: g . qdot_des, the predicted Qdot of eq. (7).
+    """
+
+    success: bool
+    qdot_des: np.ndarray
+    quality_rate: float
+
+
+class GaitLp:
+    """LP (8) for the three joint velocities of the gaiting finger I_b.
+
+    The MathematicalProgram (three continuous variables, a linear cost, one linear equality,
+    one bounding box) is built once here; :meth:`solve` only updates their coefficients and
+    bounds through the kept Binding handles and calls CLP directly. Failures never raise:
+    they return the previous command and are counted in :attr:`failures`.
+    """
+
+    def __init__(self):
+        self._prog = MathematicalProgram()
+        self._qdot = self._prog.NewContinuousVariables(3, "qdot")
+        self._cost = self._prog.AddLinearCost(np.zeros(3), 0.0, self._qdot)
+        self._equality = self._prog.AddLinearEqualityConstraint(
+            np.zeros((1, 3)), np.zeros(1), self._qdot
+        )
+        self._box = self._prog.AddBoundingBoxConstraint(-np.ones(3), np.ones(3), self._qdot)
+        # CLP (simplex) returns exact vertices and certifies infeasibility. Of the wheel's other
+        # LP-capable solvers, Clarabel and SCS (interior point) meet constraints only to ~1e-9
+        # and ~1e-5, and NLopt's SLSQP, though ~30 us faster, is an iterative NLP method whose
+        # accuracy rests on stopping tolerances (unscaled, it lost 2e-4 of the optimum).
+        self._solver = ClpSolver()
+        self._result = MathematicalProgramResult()
+        self._zero_rhs = np.zeros(1)
+        self.failures = 0
+
+    @property
+    def prog(self) -> MathematicalProgram:
+        """The program, for inspection; its structure never changes after construction."""
+        return self._prog
+
+    def solve(
+        self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002
+    ) -> GaitLpSolution:
+        """Solves LP (8) for this tick.
+
+        Args:
+            g: (3,) Qdot = g . qdot, from quality.quality_rate_gradient (eq. (7)).
+            a: (3,) J(q_Ib)^T n_Ib of (8c); any scale (it is normalised), ~0 means no (8c).
+            qdot_prev: (3,) qdot_des,prev of (8d), the previous tick's command.
+            qdot_min, qdot_max: (8b) bounds, scalars or (3,).
+            sigma: (8d) bound, scalar or (3,); sigma / T_s bounds the joint acceleration.
+
+        Returns:
+            The optimum, or on failure success=False with qdot_des = qdot_prev and
+            quality_rate = g . qdot_prev (a non-finite qdot_prev falls back to zero, the
+            command that stops the finger).
+        """
+        g = np.asarray(g, dtype=float).reshape(3)
+        a = np.asarray(a, dtype=float).reshape(3)
+        qdot_prev = np.asarray(qdot_prev, dtype=float).reshape(3)
+        lb = np.maximum(qdot_min, qdot_prev - sigma)
+        ub = np.minimum(qdot_max, qdot_prev + sigma)
+        # NaN anywhere in the bounds reaches lb or ub; infinite (8b) limits are fine as long
+        # as (8d) makes the box finite, which also keeps the LP bounded.
+        if not np.isfinite(np.concatenate((g, a, lb, ub))).all() or (lb > ub).any():
+            return self._fail(g, qdot_prev)
+
+        a_norm = math.sqrt(a @ a)
+        a_hat = a / a_norm if a_norm > _A_NEGLIGIBLE else np.zeros(3)
+        # Decide exactly, before the solver's tolerances can blur it, whether the hyperplane
+        # meets the box: a_hat . qdot ranges over [lowest, highest] on the box.
+        a_lb, a_ub = a_hat * lb, a_hat * ub
+        if np.minimum(a_lb, a_ub).sum() > 0.0 or np.maximum(a_lb, a_ub).sum() < 0.0:
+            return self._fail(g, qdot_prev)
+
+        # On the hyperplane g . qdot equals g_t . qdot, g_t the part of g along it, and the
+        # argmax ignores |g_t|; the solver's absolute optimality tolerances do not. Eq. (7)'s
+        # |g| shrinks towards 0 as the finger nears its best contact, and a g nearly normal
+        # to the hyperplane leaves a tiny g_t: unscaled, both stopped at suboptimal vertices.
+        g_t = g - (g @ a_hat) * a_hat
+        g_t_norm = math.sqrt(g_t @ g_t)
+        cost = -g_t / g_t_norm if g_t_norm > 0.0 else np.zeros(3)
+        self._cost.evaluator().UpdateCoefficients(cost, 0.0)
+        self._equality.evaluator().UpdateCoefficients(a_hat.reshape(1, 3), self._zero_rhs)
+        self._box.evaluator().set_bounds(lb, ub)
+        self._solver.Solve(self._prog, None, None, self._result)
+        if not self._result.is_success():
+            return self._fail(g, qdot_prev)
+
+        qdot = self._result.get_x_val()
+        tol = _CONSTRAINT_TOL
+        if not ((qdot >= lb - tol) & (qdot <= ub + tol)).all():  # Also false for NaN.
+            return self._fail(g, qdot_prev)
+        # Clipping removes sub-tolerance excursions so (8b) and (8d) hold exactly downstream.
+        qdot = np.minimum(np.maximum(qdot, lb), ub)
+        if abs(a_hat @ qdot) > tol:
+            return self._fail(g, qdot_prev)
+        return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
+
+    def _fail(self, g, qdot_prev) -> GaitLpSolution:
+        self.failures += 1
+        qdot = qdot_prev.copy() if np.isfinite(qdot_prev).all() else np.zeros(3)
+        return GaitLpSolution(success=False, qdot_des=qdot, quality_rate=float(g @ qdot))

@@ -1,0 +1,203 @@
+"""Object impedance control with an integral term, eq. (11) of Fan et al.
+
+The manipulation controller turns the desired object motion into the wrench the
+fingers must apply to the object, ``F_des``, through the impedance law (11) and
+the object dynamics (12b). With the paper's choice ``M^d = M_o`` (which removes
+the inertia term and the need to measure the object's acceleration) they give
+
+    F_des = M_o ẍ_des + g - B^d ė - K^d e - I^d ∫e dt,
+
+with ``e = x_o - x_des`` the pose error and ``ė`` the spatial-velocity error.
+The controller does not know the object's rotational inertia, so the
+rotational part of ``M_o ẍ_des`` is taken as zero: only ``m a_des`` is fed
+forward. The integral term is what absorbs a wrong belief about the mass and
+sustained external pushes (the paper's reason for adding it).
+
+Conventions (used throughout): every wrench and every 6-vector error is in the
+paper's order ``[f_x, f_y, f_z, tau_x, tau_y, tau_z]`` -- force (or
+translational part) first, as §6.2 writes the gain vectors -- expressed in the
+world frame W, with torque about the object's tracked origin ``p_WO``. Note that
+this is the opposite of Drake's ``SpatialForce``/``SpatialVelocity`` order.
+
+The pure functions :func:`pose_error`, :func:`integrate_error` and
+:func:`impedance_wrench` hold the math; :class:`ImpedanceController` is a thin
+stateful convenience that only owns the integral. A LeafSystem should keep the
+integral in its own discrete state and call the pure functions, so that an
+output port evaluated twice in one step does not integrate twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
+
+__all__ = [
+    "ImpedanceController",
+    "ImpedanceGains",
+    "impedance_wrench",
+    "integrate_error",
+    "pose_error",
+]
+
+
+def _paper_vector(scale: float, values: tuple[float, ...]) -> np.ndarray:
+    return scale * np.array(values, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class ImpedanceGains:
+    """Diagonal impedance gains of eq. (11), in the paper's order (force first).
+
+    Defaults are §6.2: ``K^d = 50 diag(1, 1, 1, 0.2, 0.2, 0.05)``,
+    ``B^d = 5 diag(1, 1, 1, 0.02, 0.02, 0.005)``,
+    ``I^d = 50 diag(1, 1, 1, 0.02, 0.02, 0.005)``.
+
+    ``integral_limit`` is the anti-windup clamp on the integral *wrench*:
+    ``|I^d ∫e|`` is kept at or below it, per component. The defaults are
+    3 N for the force rows, which covers a mass belief that is off by
+    ±0.3 kg (±2.9 N of weight; the paper's objects are ~0.5 kg) or a steady 2 N
+    push, and 0.05 N·m for the torque rows, about the tilt torque of a 0.5 kg
+    object whose centre of mass is 1 cm off its tracked origin, and roughly half
+    of what four fingertips at a 3 cm radius can hold by friction. Larger
+    limits let the integral wind up to wrenches the grasp cannot deliver (e.g.
+    while a finger is being relocated), which then overshoots.
+
+    Equality is identity (``eq=False``): element-wise array comparison has no
+    single truth value.
+    """
+
+    K: np.ndarray = field(default_factory=lambda: _paper_vector(50.0, (1, 1, 1, 0.2, 0.2, 0.05)))
+    B: np.ndarray = field(default_factory=lambda: _paper_vector(5.0, (1, 1, 1, 0.02, 0.02, 0.005)))
+    I: np.ndarray = field(  # noqa: E741 -- the paper's name for the integral gain
+        default_factory=lambda: _paper_vector(50.0, (1, 1, 1, 0.02, 0.02, 0.005))
+    )
+    integral_limit: np.ndarray = field(
+        default_factory=lambda: np.array([3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
+    )
+
+    def __post_init__(self):
+        for name in ("K", "B", "I", "integral_limit"):
+            value = np.array(getattr(self, name), dtype=float).reshape(-1)
+            if value.shape != (6,):
+                raise ValueError(f"ImpedanceGains.{name} must have 6 entries, got {value.size}")
+            if not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise ValueError(f"ImpedanceGains.{name} must be finite and >= 0, got {value}")
+            # Frozen means the arrays must not be mutable through the instance either.
+            value.flags.writeable = False
+            object.__setattr__(self, name, value)
+
+
+def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
+    """The pose error ``e = x_o - x_des`` of eq. (11), as a (6,) array in W.
+
+    ``e = [p_WO - p_WOd, θ k]`` where ``θ k`` is the rotation vector (SO(3) log
+    map) of ``R_WO R_WOdᵀ``, the rotation in W that carries the desired
+    orientation onto the actual one. Unlike an Euler-angle difference it has no
+    singularity or wrap-around, and ``-K e`` is a restoring torque about a
+    fixed world axis, consistent with the angular-velocity error ``w - w_d``.
+    """
+    R_err = X_WO.rotation().multiply(X_WOd.rotation().inverse())
+    angle_axis = R_err.ToAngleAxis()
+    rotation_vector = angle_axis.angle() * angle_axis.axis()
+    p_error = X_WO.translation() - X_WOd.translation()
+    return np.concatenate([p_error, rotation_vector])
+
+
+def integrate_error(
+    integral: np.ndarray, e: np.ndarray, dt: float, gains: ImpedanceGains
+) -> np.ndarray:
+    """One step of ``∫e dt`` with anti-windup: returns ``clamp(integral + e dt)``.
+
+    The clamp keeps ``|I^d ∫e| <= gains.integral_limit`` per component; a row
+    whose integral gain is zero contributes nothing, so its integral stays 0.
+    """
+    integral = np.asarray(integral, dtype=float) + np.asarray(e, dtype=float) * float(dt)
+    bound = np.zeros(6)
+    has_gain = gains.I > 0
+    bound[has_gain] = gains.integral_limit[has_gain] / gains.I[has_gain]
+    return np.clip(integral, -bound, bound)
+
+
+def impedance_wrench(
+    e: np.ndarray,
+    e_dot: np.ndarray,
+    integral: np.ndarray,
+    a_WOd_translational: np.ndarray,
+    mass: float,
+    gains: ImpedanceGains,
+    gravity: float = 9.81,
+) -> np.ndarray:
+    """F_des of eq. (11)+(12b) with ``M^d = M_o``, in the paper's order, in W.
+
+    ``F_des = [m a_des; 0] + [0, 0, m g, 0, 0, 0] - B ė - K e - I ∫e``, where
+    ``e``, ``ė`` and ``∫e`` are (6,) arrays ``[translational; rotational]``.
+    The rotational feedforward is zero because the controller does not know
+    the object's inertia; ``mass`` is the mass the controller believes.
+    """
+    e = np.asarray(e, dtype=float)
+    e_dot = np.asarray(e_dot, dtype=float)
+    integral = np.asarray(integral, dtype=float)
+    feedforward = np.zeros(6)
+    feedforward[:3] = mass * np.asarray(a_WOd_translational, dtype=float)
+    feedforward[2] += mass * gravity
+    return feedforward - gains.B * e_dot - gains.K * e - gains.I * integral
+
+
+class ImpedanceController:
+    """Eq. (11) with the integral term; stateful only for ``∫e dt``.
+
+    ``mass`` is the object mass the controller BELIEVES (the scenario's
+    ``controller.object_mass``), never the simulated one: the integral term
+    exists precisely to make up the difference.
+    """
+
+    def __init__(self, mass: float, gains: ImpedanceGains | None = None, gravity: float = 9.81):
+        if not (np.isfinite(mass) and mass > 0):
+            raise ValueError(f"mass must be a positive number, got {mass}")
+        self.mass = float(mass)
+        self.gains = ImpedanceGains() if gains is None else gains
+        self.gravity = float(gravity)
+        self._integral = np.zeros(6)
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The accumulated ``∫e dt`` (6,), a read-only copy."""
+        value = self._integral.copy()
+        value.flags.writeable = False
+        return value
+
+    def reset(self) -> None:
+        """Forget the integral (e.g. when the grasp is re-established)."""
+        self._integral = np.zeros(6)
+
+    def desired_wrench(
+        self,
+        X_WO: RigidTransform,
+        V_WO: SpatialVelocity,
+        X_WOd: RigidTransform,
+        V_WOd: SpatialVelocity,
+        a_WOd_translational: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """F_des (6,), the wrench the fingers must apply to the object, eqs. (11), (12b).
+
+        The integral is advanced by ``e dt`` (clamped) *before* the wrench is
+        evaluated, so the current error already contributes; ``dt = 0``
+        evaluates the law without integrating.
+        """
+        if dt < 0:
+            raise ValueError(f"dt must be >= 0, got {dt}")
+        e = pose_error(X_WO, X_WOd)
+        e_dot = np.concatenate(
+            [
+                V_WO.translational() - V_WOd.translational(),
+                V_WO.rotational() - V_WOd.rotational(),
+            ]
+        )
+        self._integral = integrate_error(self._integral, e, dt, self.gains)
+        return impedance_wrench(
+            e, e_dot, self._integral, a_WOd_translational, self.mass, self.gains, self.gravity
+        )

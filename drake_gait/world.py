@@ -1,0 +1,209 @@
+"""The simulation side (DESIGN §1): hand + free object + pedestal in a MultibodyPlant.
+
+Only this module, the sensors and the metrics know the object's true shape, mass and friction.
+The object is a free body under gravity resting on a pedestal at t = 0, its centre at the grasp
+height z = 0; the initial grasp is computed for whatever object the scenario names: each fingertip
+is placed on the object's surface straight in from its knuckle, and the joint angles come from
+inverse kinematics within the joint limits.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.geometry import (
+    AddContactMaterial,
+    AddRigidHydroelasticProperties,
+    Box,
+    Capsule,
+    Cylinder,
+    Ellipsoid,
+    GeometryId,
+    ProximityProperties,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+)
+from pydrake.multibody.tree import (
+    ModelInstanceIndex,
+    PdControllerGains,
+    RigidBody,
+    SpatialInertia,
+    UnitInertia,
+)
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel, add_hand, finger_slice
+from drake_gait.scenario import ObjectConfig, Scenario
+
+FINGERTIP_FRICTION = 1.5
+"""The fingertips' friction coefficient in hand.sdf; the object's is set so the pair has the
+scenario's (Drake combines a pair as 2·μa·μb/(μa + μb))."""
+OBJECT_RESOLUTION_HINT = 0.01
+"""Mesh resolution (m) of the rigid object's hydroelastic representation."""
+INITIAL_PENETRATION = 0.0003
+"""How far (m) each fingertip starts inside the surface, so all four touch at t = 0."""
+PEDESTAL_SIZE = (0.04, 0.04, 0.10)
+
+
+@dc.dataclass
+class World:
+    """Handles into the simulation built by ``add_world``."""
+
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    hand: ModelInstanceIndex
+    object_instance: ModelInstanceIndex
+    object_body: RigidBody
+    fingertip_geometries: list[GeometryId]
+    q0: np.ndarray
+    """The initial grasp: the hand's 12 joint angles."""
+    X_WO0: RigidTransform
+    """The object's pose at t = 0."""
+
+    def set_initial_state(self, plant_context) -> None:
+        self.plant.SetPositions(plant_context, self.hand, self.q0)
+        self.plant.SetVelocities(plant_context, self.hand, np.zeros(len(self.q0)))
+        self.plant.SetFreeBodyPose(plant_context, self.object_body, self.X_WO0)
+
+
+def object_shape(obj: ObjectConfig):
+    """The pydrake geometry of the scenario's object, centred on its body frame."""
+    s = obj.size
+    return {
+        "cylinder": lambda: Cylinder(s[0], s[1]),
+        "capsule": lambda: Capsule(s[0], s[1]),
+        "sphere": lambda: Sphere(s[0]),
+        "ellipsoid": lambda: Ellipsoid(s[0], s[1], s[2]),
+        "box": lambda: Box(s[0], s[1], s[2]),
+    }[obj.shape]()
+
+
+def object_inertia(obj: ObjectConfig) -> SpatialInertia:
+    """Uniform-density spatial inertia about the body origin (the centroid)."""
+    s = obj.size
+    unit = {
+        "cylinder": lambda: UnitInertia.SolidCylinder(s[0], s[1], [0, 0, 1]),
+        "capsule": lambda: UnitInertia.SolidCapsule(s[0], s[1], [0, 0, 1]),
+        "sphere": lambda: UnitInertia.SolidSphere(s[0]),
+        "ellipsoid": lambda: UnitInertia.SolidEllipsoid(s[0], s[1], s[2]),
+        "box": lambda: UnitInertia.SolidBox(s[0], s[1], s[2]),
+    }[obj.shape]()
+    return SpatialInertia(obj.mass, np.zeros(3), unit)
+
+
+def pair_friction(mu_pair: float, mu_other: float = FINGERTIP_FRICTION) -> float:
+    """The coefficient that, combined with ``mu_other`` by Drake's rule, gives ``mu_pair``."""
+    if mu_pair >= 2 * mu_other:
+        raise ValueError(f"friction {mu_pair} needs fingertips of friction > {mu_pair / 2}")
+    return mu_pair * mu_other / (2 * mu_other - mu_pair)
+
+
+def surface_point(obj: ObjectConfig, u_O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the ray from the object's centre along the horizontal unit ``u_O`` leaves the
+    surface, and the outward unit normal there (both in the object frame)."""
+    hx, hy, _ = obj.half_extents()
+    if obj.shape == "box":
+        t = min(hx / abs(u_O[0]) if abs(u_O[0]) > 1e-12 else np.inf,
+                hy / abs(u_O[1]) if abs(u_O[1]) > 1e-12 else np.inf)
+        p = t * u_O
+        n = np.zeros(3)
+        axis = 0 if abs(abs(p[0]) - hx) < 1e-12 else 1
+        n[axis] = np.sign(p[axis])
+        return p, n
+    # Every other shape has an elliptical horizontal section at its centre.
+    t = 1.0 / np.sqrt((u_O[0] / hx) ** 2 + (u_O[1] / hy) ** 2)
+    p = t * u_O
+    n = np.array([p[0] / hx**2, p[1] / hy**2, 0.0])
+    return p, n / np.linalg.norm(n)
+
+
+def fingertip_targets(obj: ObjectConfig, X_WO: RigidTransform, hand: HandModel,
+                      depth: float) -> np.ndarray:
+    """Fingertip-sphere centres (4, 3) on the object's surface straight in from each knuckle,
+    sunk ``depth`` into it along the surface normal."""
+    hand.update(hand.q_mid)
+    targets = []
+    for k in range(N_FINGERS):
+        knuckle = hand.plant.GetFrameByName(f"finger{k}_knuckle").CalcPoseInWorld(hand.context)
+        u_W = knuckle.translation() * np.array([1.0, 1.0, 0.0])
+        u_O = X_WO.rotation().inverse() @ (u_W / np.linalg.norm(u_W))
+        p_O, n_O = surface_point(obj, u_O)
+        targets.append(X_WO @ (p_O + (FINGERTIP_RADIUS - depth) * n_O))
+    return np.array(targets)
+
+
+def initial_grasp(obj: ObjectConfig, X_WO: RigidTransform, hand: HandModel) -> np.ndarray:
+    """Joint angles that put every fingertip sphere on the object's surface (within the joint
+    limits). Raises ValueError if the hand cannot reach."""
+    targets = fingertip_targets(obj, X_WO, hand, INITIAL_PENETRATION)
+    return solve_fingertip_ik(hand, targets, hand.q_mid)
+
+
+def solve_fingertip_ik(hand: HandModel, p_WT_target: np.ndarray, q_start: np.ndarray,
+                       tol: float = 1e-7) -> np.ndarray:
+    """Damped Newton steps on each finger's 3×3 kinematics, clipped to the joint limits."""
+    q = q_start.copy()
+    for _ in range(200):
+        hand.update(q)
+        err = p_WT_target - hand.fingertip_positions()
+        if np.max(np.linalg.norm(err, axis=1)) < tol:
+            return q
+        for k in range(N_FINGERS):
+            J = hand.jacobian(k)
+            dq = np.linalg.solve(J.T @ J + 1e-8 * np.eye(3), J.T @ err[k])
+            s = finger_slice(k)
+            q[s] = np.clip(q[s] + dq, hand.q_min[s], hand.q_max[s])
+    worst = np.max(np.linalg.norm(err, axis=1))
+    raise ValueError(f"object.size: the hand cannot reach this object (fingertip error {worst:.4f} m)")
+
+
+def add_world(builder: DiagramBuilder, scenario: Scenario,
+              hold_gains: PdControllerGains | None = None) -> World:
+    """Adds plant and scene graph for ``scenario``; with ``hold_gains`` the hand's actuators get
+    implicit PD control (SAP), driven through the plant's desired-state port."""
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
+    hand = add_hand(plant)
+    obj = scenario.object
+    object_instance = plant.AddModelInstance("object")
+    body = plant.AddRigidBody("object", object_instance, object_inertia(obj))
+    shape = object_shape(obj)
+    props = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(*(2 * [pair_friction(obj.friction)])),
+                       properties=props)
+    AddRigidHydroelasticProperties(OBJECT_RESOLUTION_HINT, props)
+    plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "object_collision", props)
+    plant.RegisterVisualGeometry(body, RigidTransform(), shape, "object_visual",
+                                 [0.85, 0.85, 0.8, 0.9])
+    # A stripe on the object so its rotation reads in the recording.
+    hx, hy, _ = obj.half_extents()
+    plant.RegisterVisualGeometry(body, RigidTransform([hx * 0.55, 0, 0]),
+                                 Box(hx * 0.9, 0.006, 0.006), "object_marker", [0.8, 0.1, 0.1, 1])
+
+    _, _, hz = obj.half_extents()
+    w, d, h = PEDESTAL_SIZE
+    X_WP = RigidTransform([0, 0, -hz - h / 2])
+    pedestal = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(0.5, 0.5), properties=pedestal)
+    AddRigidHydroelasticProperties(pedestal)
+    plant.RegisterCollisionGeometry(plant.world_body(), X_WP, Box(w, d, h), "pedestal", pedestal)
+    plant.RegisterVisualGeometry(plant.world_body(), X_WP, Box(w, d, h), "pedestal_visual",
+                                 [0.45, 0.35, 0.25, 1])
+    plant.Finalize()
+    if hold_gains is not None:
+        # Set after Finalize: gains set before it did not reach the SAP driver (measured).
+        for index in plant.GetJointActuatorIndices(hand):
+            plant.get_mutable_joint_actuator(index).set_controller_gains(hold_gains)
+
+    X_WO0 = RigidTransform([0.0, 0.0, 0.0])
+    q0 = initial_grasp(obj, X_WO0, HandModel())
+    tips = [
+        plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"finger{k}_distal"))[0]
+        for k in range(N_FINGERS)
+    ]
+    return World(plant, scene_graph, hand, object_instance, body, tips, q0, X_WO0)
+
