@@ -41,6 +41,7 @@ __all__ = [
 ]
 
 
+_UNIT_Z = np.array([0.0, 0.0, 1.0])
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
@@ -148,7 +149,7 @@ def default_osqp_options() -> SolverOptions:
     - ``polishing = 0``: polishing bought no accuracy that the tolerances above
       do not already give, cost 20-50 µs, and OSQP 1.x prints "Polishing not
       needed" to stdout (regardless of ``verbose``) whenever the solution has
-      no active bound, which would flood a 1 kHz controller's console.
+      no active bound, which would flood the console of a per-tick controller.
     - ``warm_starting`` is left alone: Drake's OsqpSolver sets up a fresh OSQP
       workspace on every Solve and does not use the initial guess (iteration
       counts are identical with the exact solution passed as a guess).
@@ -195,9 +196,10 @@ class ContactForceQp:
 
     Eliminating Δ as well (a cost in λ only) is the same problem, but its
     Hessian carries α3 (GB)ᵀGB, whose torque rows scale with the squared lever
-    arm (~1e-3 m²) against the α1 term: OSQP then needed thousands of ADMM
-    iterations (~2 ms) and still missed the optimal cost by 3e-4 relative.
-    Keeping Δ makes the Hessian block-diagonal and well scaled (~75 iterations).
+    arm (~1e-3 m²) against the α1 term: OSQP then needed ~1,400 ADMM iterations
+    (some instances hit 4,000; ~2 ms) and still missed the optimal cost by up
+    to 3e-4 relative. Keeping Δ makes the Hessian block-diagonal and well
+    scaled: ~75 iterations with the options of :func:`default_osqp_options`.
 
     The program holds two :class:`QuadraticCost` bindings (on λ, updated per
     tick for B and f_prev; on Δ, fixed), one :class:`LinearEqualityConstraint`
@@ -308,6 +310,8 @@ class ContactForceQp:
             F_des: (6,) wrench the fingers must apply to the object (paper order, W).
             p_WC: (N, 3) contact points in W.
             n_W: (N, 3) inward contact normals in W (normalised here).
+                Rows of inactive fingers (point, normal, mu) are ignored and
+                may be NaN.
             p_WO: (3,) the object's tracked origin, the torque reference point.
             mu: friction coefficient the controller assumes, scalar or (N,).
             active: (N,) bool, False for the breaking finger I_b.
@@ -320,11 +324,13 @@ class ContactForceQp:
             F_des = np.asarray(F_des, dtype=float).reshape(-1)
             if F_des.shape != (6,):
                 raise ValueError(f"F_des must have 6 entries, got {F_des.size}")
-            p_WC = np.asarray(p_WC, dtype=float).reshape(N, 3)
-            n_W = np.asarray(n_W, dtype=float).reshape(N, 3)
-            p_WO = np.asarray(p_WO, dtype=float).reshape(3)
-            mu = np.broadcast_to(np.asarray(mu, dtype=float), (N,))
             active = np.asarray(active, dtype=bool).reshape(N)
+            p_WO = np.asarray(p_WO, dtype=float).reshape(3)
+            # A breaking finger is out of contact: its tactile point, normal and
+            # friction may be undefined (NaN) and, with λ_i = 0, do not matter.
+            p_WC = np.where(active[:, None], np.asarray(p_WC, dtype=float).reshape(N, 3), p_WO)
+            n_W = np.where(active[:, None], np.asarray(n_W, dtype=float).reshape(N, 3), _UNIT_Z)
+            mu = np.where(active, np.broadcast_to(np.asarray(mu, dtype=float), (N,)), 0.0)
             f_min = float(f_min)
             if not (np.all(np.isfinite(p_WC)) and np.all(np.isfinite(p_WO))):
                 raise ValueError("non-finite contact point or object origin")

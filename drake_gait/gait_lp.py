@@ -20,9 +20,11 @@ from pydrake.solvers import ClpSolver, MathematicalProgram, MathematicalProgramR
 # a random hyperplane that can miss the box.
 _A_NEGLIGIBLE = 1e-12
 
-# Largest residual of (8c) (with a normalised) and of the box accepted from the solver. CLP's
-# own primal tolerance is 1e-7 in absolute terms, coarse against a box 2 sigma = 4e-3 wide.
+# Largest residual of (8c), with a normalised, in a returned solution. CLP's own primal
+# tolerance is 1e-7 absolute, coarse against a box 2 sigma = 4e-3 wide, so its answer is
+# accepted up to _SOLVER_SLACK outside the box and then made exact (see _restore_equality).
 _CONSTRAINT_TOL = 1e-9
+_SOLVER_SLACK = 1e-6
 
 
 @dataclass(frozen=True)
@@ -122,16 +124,35 @@ class GaitLp:
             return self._fail(g, qdot_prev)
 
         qdot = self._result.get_x_val()
-        tol = _CONSTRAINT_TOL
-        if not ((qdot >= lb - tol) & (qdot <= ub + tol)).all():  # Also false for NaN.
+        slack = _SOLVER_SLACK
+        if not ((qdot >= lb - slack) & (qdot <= ub + slack)).all():  # Also false for NaN.
             return self._fail(g, qdot_prev)
-        # Clipping removes sub-tolerance excursions so (8b) and (8d) hold exactly downstream.
+        # Within CLP's tolerance a vertex can sit just outside the box or just off the
+        # hyperplane (a box corner within 1e-7 of it); make (8b) and (8d) exact, then (8c).
         qdot = np.minimum(np.maximum(qdot, lb), ub)
-        if abs(a_hat @ qdot) > tol:
-            return self._fail(g, qdot_prev)
+        if abs(a_hat @ qdot) > _CONSTRAINT_TOL:
+            qdot = _restore_equality(qdot, a_hat, lb, ub)
+            if abs(a_hat @ qdot) > _CONSTRAINT_TOL:
+                return self._fail(g, qdot_prev)
         return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
 
     def _fail(self, g, qdot_prev) -> GaitLpSolution:
         self.failures += 1
         qdot = qdot_prev.copy() if np.isfinite(qdot_prev).all() else np.zeros(3)
         return GaitLpSolution(success=False, qdot_des=qdot, quality_rate=float(g @ qdot))
+
+
+def _restore_equality(qdot, a_hat, lb, ub):
+    """Moves qdot inside [lb, ub] onto a_hat . qdot = 0, joints with the largest |a_hat| first.
+
+    Used only to clean up a solver answer that misses (8c) by up to its tolerance: the change
+    is of that size, so the vertex (and the optimum, to that tolerance) is kept. It succeeds
+    whenever the hyperplane meets the box, since each joint can move to either bound.
+    """
+    qdot = qdot.copy()
+    for i in np.argsort(-np.abs(a_hat)):
+        residual = a_hat @ qdot
+        if residual == 0.0 or a_hat[i] == 0.0:
+            break
+        qdot[i] = min(max(qdot[i] - residual / a_hat[i], lb[i]), ub[i])
+    return qdot

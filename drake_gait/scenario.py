@@ -74,7 +74,8 @@ class ControllerConfig:
     object_mass: float | None = None
     """The mass the controller believes (kg); None means the object's true mass."""
     hold_squeeze: float = 0.006
-    """Interim grasp-and-hold controller: how far inside the surface its fingertip targets lie (m)."""
+    """Interim grasp-and-hold controller: how deep inside the surface its fingertip targets
+    lie (m)."""
     hold_stiffness: float = 5.0
     """Interim grasp-and-hold controller: joint stiffness (N·m/rad), damping is 1/20 of it."""
 

@@ -159,7 +159,8 @@ def solve_fingertip_ik(hand: HandModel, p_WT_target: np.ndarray, q_start: np.nda
             s = finger_slice(k)
             q[s] = np.clip(q[s] + dq, hand.q_min[s], hand.q_max[s])
     worst = np.max(np.linalg.norm(err, axis=1))
-    raise ValueError(f"object.size: the hand cannot reach this object (fingertip error {worst:.4f} m)")
+    raise ValueError(
+        f"object.size: the hand cannot reach this object (fingertip error {worst:.4f} m)")
 
 
 def add_world(builder: DiagramBuilder, scenario: Scenario,

@@ -1,0 +1,94 @@
+"""The paper's figures for one run, drawn from its log (DESIGN §4).
+
+pose_error.png — Fig. 7: position and orientation error against time, gait windows shaded;
+quality.png — Fig. 8: the LP's optimal Q̇ and the qualities Q_h, Q_o, Q;
+contact.png — the fingertips' normal forces and the joints' travel within their limits.
+"""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from drake_gait.metrics import orientation_error, unwrapped_yaw  # noqa: E402
+
+FINGER_COLOURS = ["tab:red", "tab:green", "tab:blue", "goldenrod"]
+
+
+def _shade_gaits(ax, t, breaking_finger):
+    """Shades each interval in which a finger is gaiting, in that finger's colour."""
+    b = np.asarray(breaking_finger)
+    edges = np.flatnonzero(np.diff(b)) + 1
+    for start, end in zip(np.r_[0, edges], np.r_[edges, len(b)]):
+        if b[start] >= 0:
+            ax.axvspan(t[start], t[min(end, len(t) - 1)], color=FINGER_COLOURS[b[start] % 4],
+                       alpha=0.15, lw=0)
+
+
+def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list[Path]:
+    """Writes the figures of one run into ``out`` and returns their paths."""
+    t, pose, desired, b = log["t"], log["object_pose"], log["object_pose_desired"], \
+        log["breaking_finger"]
+    paths = []
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for i, name in enumerate("xyz"):
+        axes[0].plot(t, 1e3 * (pose[:, i] - desired[:, i]), label=name)
+    axes[0].set_ylabel("position error (mm)")
+    axes[0].legend(loc="upper right", ncol=3)
+    axes[1].plot(t, orientation_error(pose, desired), color="k")
+    axes[1].set_ylabel("orientation error (rad)")
+    axes[2].plot(t, unwrapped_yaw(pose), label="yaw")
+    axes[2].plot(t, unwrapped_yaw(desired), "--", label="desired yaw")
+    axes[2].set_ylabel("yaw (rad)")
+    axes[2].legend(loc="upper left")
+    axes[2].set_xlabel("time (s)")
+    for ax in axes:
+        _shade_gaits(ax, t, b)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Object pose errors (paper Fig. 7); shaded: a finger is gaiting")
+    paths.append(_save(fig, out / "pose_error.png"))
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    axes[0].plot(t, log["quality_rate"], ".", ms=2, color="tab:purple")
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[0].set_ylabel("optimal Q̇ of LP (8)")
+    for i, name in enumerate(["Q_h", "Q_o", "Q"]):
+        axes[1].plot(t, log["quality"][:, i], label=name)
+    axes[1].set_ylabel("quality")
+    axes[1].legend(loc="lower right")
+    axes[1].set_xlabel("time (s)")
+    for ax in axes:
+        _shade_gaits(ax, t, b)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Grasp quality and its optimised rate (paper Fig. 8)")
+    paths.append(_save(fig, out / "quality.png"))
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for k in range(4):
+        axes[0].plot(t, log["normal_force"][:, k], color=FINGER_COLOURS[k], label=f"finger {k}")
+    axes[0].set_ylabel("normal force (N)")
+    axes[0].legend(loc="upper right", ncol=4)
+    travel = (log["q"] - q_min) / (q_max - q_min)
+    for j in range(travel.shape[1]):
+        axes[1].plot(t, travel[:, j], color=FINGER_COLOURS[j // 3], lw=0.8,
+                     ls=["-", "--", ":"][j % 3])
+    axes[1].set_ylim(-0.05, 1.05)
+    axes[1].set_ylabel("joint travel (0 = lower, 1 = upper limit)")
+    axes[1].set_xlabel("time (s)")
+    for ax in axes:
+        _shade_gaits(ax, t, b)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Fingertip forces and joint travel (J1 solid, J2 dashed, J3 dotted)")
+    paths.append(_save(fig, out / "contact.png"))
+    return paths
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,200 @@
+"""Tests of drake_gait.gait_lp: LP (8) against scipy's linprog, failures, warm ticks."""
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from drake_gait.gait_lp import GaitLp, GaitLpSolution
+
+CONSTRAINT_TOL = 1e-9
+
+
+def _box(qdot_prev, qdot_min, qdot_max, sigma):
+    return np.maximum(qdot_min, qdot_prev - sigma), np.minimum(qdot_max, qdot_prev + sigma)
+
+
+def _reference(g, a, qdot_prev, qdot_min, qdot_max, sigma):
+    """linprog's optimum of (8), or None when it finds (8) infeasible."""
+    lb, ub = _box(qdot_prev, qdot_min, qdot_max, sigma)
+    if np.any(lb > ub):
+        return None
+    res = linprog(-g, A_eq=a[None, :], b_eq=[0.0], bounds=list(zip(lb, ub)), method="highs")
+    assert res.status in (0, 2), res.message
+    return -res.fun if res.status == 0 else None
+
+
+def _assert_constraints_hold(sol, a, qdot_prev, qdot_min, qdot_max, sigma):
+    qdot = sol.qdot_des
+    assert np.all(qdot >= qdot_min - CONSTRAINT_TOL) and np.all(qdot <= qdot_max + CONSTRAINT_TOL)
+    assert abs(a @ qdot) <= CONSTRAINT_TOL * max(1.0, np.linalg.norm(a))
+    assert np.max(np.abs(qdot - qdot_prev)) <= sigma + CONSTRAINT_TOL
+
+
+def _random_instance(rng):
+    g = rng.normal(size=3)
+    a = rng.normal(size=3)
+    a_hat = a / np.linalg.norm(a)
+    qdot_prev = rng.uniform(-0.9, 0.9, 3)
+    # Mostly near the hyperplane, as after a previous tick; sometimes far off it.
+    qdot_prev -= a_hat * (a_hat @ qdot_prev) * rng.choice([1.0, 0.999, 0.99, 0.0])
+    qdot_min, qdot_max = -rng.uniform(0.5, 1.0, 3), rng.uniform(0.5, 1.0, 3)
+    sigma = rng.choice([0.002, 0.05, 0.3, 3.0])
+    return g, a, qdot_prev, qdot_min, qdot_max, sigma
+
+
+def test_optimum_and_constraints_match_linprog_on_random_instances():
+    rng = np.random.default_rng(0)
+    lp = GaitLp()
+    compared = infeasible = 0
+    for _ in range(400):
+        g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+        sol = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+        best = _reference(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+        if best is None:
+            assert not sol.success
+            infeasible += 1
+            continue
+        assert sol.success
+        assert sol.quality_rate == pytest.approx(best, abs=1e-7)
+        assert sol.quality_rate == pytest.approx(g @ sol.qdot_des, abs=1e-15)
+        _assert_constraints_hold(sol, a, qdot_prev, qdot_min, qdot_max, sigma)
+        compared += 1
+    assert compared >= 200
+    assert infeasible > 0
+    assert lp.failures == infeasible
+
+
+def test_solution_does_not_depend_on_the_scale_of_g_or_a():
+    """Eq. (7) gives |g| ~ 1e-3 and smaller; solver tolerances must not decide the vertex."""
+    rng = np.random.default_rng(1)
+    lp = GaitLp()
+    for _ in range(100):
+        g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+        unit = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+        small = lp.solve(1e-7 * g, 1e-6 * a, qdot_prev, qdot_min, qdot_max, sigma)
+        assert small.success == unit.success
+        if unit.success:
+            assert small.quality_rate == pytest.approx(1e-7 * unit.quality_rate, rel=1e-9, abs=1e-18)
+            _assert_constraints_hold(small, a, qdot_prev, qdot_min, qdot_max, sigma)
+
+
+def test_g_nearly_normal_to_the_hyperplane_still_optimal():
+    lp = GaitLp()
+    a = np.array([0.3, -0.5, 0.8])
+    tangent = np.cross(a, [1.0, 0.0, 0.0])
+    g = 1e3 * a + 1e-6 * tangent  # only the tiny tangent part matters on the hyperplane
+    qdot_prev = np.zeros(3)
+    sol = lp.solve(g, a, qdot_prev, sigma=0.5)
+    assert sol.success
+    best = _reference(tangent, a, qdot_prev, -1.0, 1.0, 0.5)
+    assert tangent @ sol.qdot_des == pytest.approx(best, rel=1e-9)
+
+
+def test_hyperplane_missing_the_box_fails_and_keeps_previous():
+    lp = GaitLp()
+    g, a = np.array([1.0, -2.0, 0.5]), np.ones(3)
+    qdot_prev = np.array([0.5, 0.5, 0.5])  # a . qdot >= 1.494 on the sigma box
+    sol = lp.solve(g, a, qdot_prev)
+    assert isinstance(sol, GaitLpSolution)
+    assert not sol.success
+    np.testing.assert_array_equal(sol.qdot_des, qdot_prev)
+    assert sol.quality_rate == pytest.approx(g @ qdot_prev, abs=1e-15)
+    assert lp.failures == 1
+    sol.qdot_des[0] = 7.0  # a copy: the caller's array is not aliased
+    assert qdot_prev[0] == 0.5
+
+
+@pytest.mark.parametrize("gap", [1e-8, -1e-8])
+def test_hyperplane_grazing_the_box_is_decided_exactly(gap):
+    """A miss smaller than CLP's primal tolerance (1e-7) is still a failure, not a violation."""
+    lp = GaitLp()
+    a = np.array([0.0, 0.0, 1.0])  # the hyperplane qdot_2 = 0
+    qdot_prev = np.array([0.1, 0.2, 0.002 + gap])  # box in qdot_2: [gap, 0.004 + gap]
+    sol = lp.solve(np.array([1.0, 1.0, 1.0]), a, qdot_prev)
+    if gap > 0:
+        assert not sol.success
+        np.testing.assert_array_equal(sol.qdot_des, qdot_prev)
+        assert lp.failures == 1
+    else:
+        assert sol.success
+        _assert_constraints_hold(sol, a, qdot_prev, -1.0, 1.0, 0.002)
+        np.testing.assert_allclose(sol.qdot_des, [0.102, 0.202, 0.0], atol=1e-12)
+
+
+def test_empty_box_fails_and_keeps_previous():
+    lp = GaitLp()
+    qdot_prev = np.array([1.5, 0.0, 0.0])  # more than sigma above qdot_max
+    sol = lp.solve(np.ones(3), np.array([0.0, 1.0, 0.0]), qdot_prev)
+    assert not sol.success
+    np.testing.assert_array_equal(sol.qdot_des, qdot_prev)
+    assert lp.failures == 1
+
+
+@pytest.mark.parametrize("bad", ["g", "a", "qdot_min", "sigma"])
+def test_non_finite_input_fails_and_keeps_previous(bad):
+    lp = GaitLp()
+    args = dict(
+        g=np.array([1.0, 2.0, 3.0]),
+        a=np.array([0.0, 0.0, 1.0]),
+        qdot_prev=np.array([0.1, -0.2, 0.0]),
+        qdot_min=-1.0,
+        sigma=0.002,
+    )
+    args[bad] = np.array([np.nan, 0.0, 0.0]) if bad in ("g", "a") else np.nan
+    sol = lp.solve(**args)
+    assert not sol.success
+    np.testing.assert_array_equal(sol.qdot_des, args["qdot_prev"])
+    assert lp.failures == 1
+    # The next good tick solves normally.
+    assert lp.solve(np.ones(3), [0.0, 0.0, 1.0], args["qdot_prev"]).success
+    assert lp.failures == 1
+
+
+def test_non_finite_previous_command_falls_back_to_stop():
+    lp = GaitLp()
+    sol = lp.solve(np.ones(3), np.ones(3), np.array([np.inf, 0.0, 0.0]))
+    assert not sol.success
+    np.testing.assert_array_equal(sol.qdot_des, np.zeros(3))
+    assert sol.quality_rate == 0.0
+    assert lp.failures == 1
+
+
+@pytest.mark.parametrize("a", [np.zeros(3), np.array([1e-15, -3e-16, 2e-15])])
+def test_negligible_a_makes_the_equality_vacuous(a):
+    lp = GaitLp()
+    g = np.array([1.0, -2.0, 0.5])
+    qdot_prev = np.array([0.3, 0.4, -0.2])
+    sol = lp.solve(g, a, qdot_prev, sigma=0.01)
+    assert sol.success
+    np.testing.assert_allclose(sol.qdot_des, qdot_prev + 0.01 * np.sign(g), atol=1e-12)
+
+
+def test_infinite_velocity_limits_are_allowed():
+    lp = GaitLp()
+    g, a, qdot_prev = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.zeros(3)
+    sol = lp.solve(g, a, qdot_prev, qdot_min=-np.inf, qdot_max=np.inf, sigma=0.1)
+    assert sol.success
+    assert sol.qdot_des[0] == pytest.approx(0.1, abs=1e-12)
+
+
+def test_warm_sequence_respects_acceleration_bound_every_tick():
+    lp = GaitLp()
+    sigma, qdot_prev = 0.002, np.zeros(3)
+    prog = lp.prog
+    for k in range(50):
+        t = 0.01 * k
+        g = np.array([np.cos(t), np.sin(2 * t), 0.5]) * 1e-3
+        a = np.array([0.02 + 0.01 * np.sin(t), 0.03, -0.01 * np.cos(t)])
+        sol = lp.solve(g, a, qdot_prev, sigma=sigma)
+        assert sol.success, k
+        assert np.max(np.abs(sol.qdot_des - qdot_prev)) <= sigma + 1e-12, k
+        assert abs(a @ sol.qdot_des) <= 1e-9 * np.linalg.norm(a), k
+        qdot_prev = sol.qdot_des
+    assert lp.failures == 0
+    assert np.linalg.norm(qdot_prev) > 40 * sigma  # it actually accelerated
+    # Built once: the same program, still one cost, one equality, one box.
+    assert lp.prog is prog
+    assert len(prog.linear_costs()) == 1
+    assert len(prog.linear_equality_constraints()) == 1
+    assert len(prog.bounding_box_constraints()) == 1
+    assert prog.num_vars() == 3

@@ -1,0 +1,167 @@
+"""Tests of drake_gait.impedance: eq. (11) with the integral term, (12b) with M^d = M_o."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from scipy.spatial.transform import Rotation
+
+from drake_gait.impedance import (
+    ImpedanceController,
+    ImpedanceGains,
+    impedance_wrench,
+    integrate_error,
+    pose_error,
+)
+
+MASS = 0.5
+G = 9.81
+ZERO_V = SpatialVelocity(w=np.zeros(3), v=np.zeros(3))
+
+
+def test_default_gains_are_the_papers():
+    gains = ImpedanceGains()
+    np.testing.assert_allclose(gains.K, [50, 50, 50, 10, 10, 2.5])
+    np.testing.assert_allclose(gains.B, [5, 5, 5, 0.1, 0.1, 0.025])
+    np.testing.assert_allclose(gains.I, [50, 50, 50, 1, 1, 0.25])
+    with pytest.raises(ValueError):
+        gains.K[0] = 1.0
+    with pytest.raises(ValueError):
+        ImpedanceGains(K=np.ones(5))
+
+
+def test_pose_error_pure_translation():
+    X_WOd = RigidTransform(RollPitchYaw(0.3, -0.2, 1.0), [0.1, 0.2, 0.3])
+    X_WO = RigidTransform(X_WOd.rotation(), [0.11, 0.18, 0.305])
+    np.testing.assert_allclose(pose_error(X_WO, X_WOd), [0.01, -0.02, 0.005, 0, 0, 0], atol=1e-12)
+
+
+def test_pose_error_pure_yaw():
+    X_WOd = RigidTransform([0.0, 0.0, 0.05])
+    X_WO = RigidTransform(RotationMatrix.MakeZRotation(0.1), [0.0, 0.0, 0.05])
+    np.testing.assert_allclose(pose_error(X_WO, X_WOd), [0, 0, 0, 0, 0, 0.1], atol=1e-12)
+    # A yaw about a rotated desired pose is still a world-z rotation vector.
+    R_WOd = RotationMatrix(RollPitchYaw(0.4, 0.2, -0.7))
+    X_WO = RigidTransform(RotationMatrix.MakeZRotation(-0.1).multiply(R_WOd), [0, 0, 0])
+    np.testing.assert_allclose(
+        pose_error(X_WO, RigidTransform(R_WOd, [0, 0, 0])), [0, 0, 0, 0, 0, -0.1], atol=1e-12
+    )
+
+
+def test_pose_error_composite_rotation_is_axis_angle_of_R_Rd_transpose():
+    R_WO = RotationMatrix(RollPitchYaw(0.3, -0.5, 2.0))
+    R_WOd = RotationMatrix(RollPitchYaw(-0.1, 0.2, 0.4))
+    e = pose_error(RigidTransform(R_WO, [1, 2, 3]), RigidTransform(R_WOd, [1, 2, 3]))
+    # Independent log map of R Rdᵀ: angle from the trace, axis from the skew part.
+    R = R_WO.matrix() @ R_WOd.matrix().T
+    angle = np.arccos((np.trace(R) - 1) / 2)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    axis /= 2 * np.sin(angle)
+    np.testing.assert_allclose(e[:3], 0, atol=1e-12)
+    np.testing.assert_allclose(e[3:], angle * axis, atol=1e-10)
+    # Exponentiating it reproduces R Rdᵀ, the world-frame error, not the body-frame Rdᵀ R.
+    np.testing.assert_allclose(Rotation.from_rotvec(e[3:]).as_matrix(), R, atol=1e-10)
+    body_frame = Rotation.from_matrix(R_WOd.matrix().T @ R_WO.matrix()).as_rotvec()
+    assert np.linalg.norm(e[3:] - body_frame) > 0.1
+    # Not an Euler-angle difference either.
+    rpy_diff = RollPitchYaw(R_WO).vector() - RollPitchYaw(R_WOd).vector()
+    assert np.linalg.norm(e[3:] - rpy_diff) > 0.1
+
+
+def test_zero_error_gives_gravity_plus_feedforward():
+    controller = ImpedanceController(MASS)
+    X = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.0, 0.0, 0.06])
+    V = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.01])
+    a_des = np.array([0.1, -0.2, 0.3])
+    F = controller.desired_wrench(X, V, X, V, a_des, dt=0.001)
+    np.testing.assert_allclose(F, [0.05, -0.1, MASS * (G + 0.3), 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(controller.integral, 0)
+
+
+def test_feedforward_uses_believed_mass_and_given_gravity():
+    F = impedance_wrench(
+        np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(3), 0.8, ImpedanceGains(), 9.0
+    )
+    np.testing.assert_allclose(F, [0, 0, 7.2, 0, 0, 0])
+
+
+def test_stiffness_term_restores():
+    gains = ImpedanceGains()
+    e = np.array([0.002, 0, -0.001, 0, 0, 0.1])
+    F = impedance_wrench(e, np.zeros(6), np.zeros(6), np.zeros(3), MASS, gains)
+    np.testing.assert_allclose(F - [0, 0, MASS * G, 0, 0, 0], -gains.K * e)
+    assert F[0] < 0 and F[5] < 0
+
+
+def test_damping_term_opposes_velocity_error():
+    controller = ImpedanceController(MASS)
+    X = RigidTransform([0.0, 0.0, 0.06])
+    V = SpatialVelocity(w=[0.0, 0.0, 0.5], v=[0.1, 0.0, 0.0])
+    V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.0])
+    F = controller.desired_wrench(X, V, X, V_d, np.zeros(3), dt=0.0)
+    gains = controller.gains
+    # Moving faster than desired along +x and spinning faster about +z: both are braked.
+    np.testing.assert_allclose(F[0], -gains.B[0] * 0.1)
+    np.testing.assert_allclose(F[5], -gains.B[5] * 0.3)
+    assert F[0] < 0 and F[5] < 0
+    np.testing.assert_allclose(F[[1, 3, 4]], 0)
+
+
+def test_integral_grows_as_e_dt_over_ticks():
+    controller = ImpedanceController(MASS)
+    gains = controller.gains
+    X_d = RigidTransform([0.0, 0.0, 0.06])
+    X = RigidTransform(RotationMatrix.MakeZRotation(0.01), [0.001, 0.0, 0.058])
+    e = pose_error(X, X_d)
+    dt = 0.001
+    static = impedance_wrench(e, np.zeros(6), np.zeros(6), np.zeros(3), MASS, gains)
+    for k in range(1, 11):
+        F = controller.desired_wrench(X, ZERO_V, X_d, ZERO_V, np.zeros(3), dt)
+        np.testing.assert_allclose(controller.integral, k * dt * e, rtol=1e-12)
+        np.testing.assert_allclose(F, static - gains.I * k * dt * e, rtol=1e-12, atol=1e-15)
+    # Below the object's desired height: the integral pushes it up.
+    assert F[2] > static[2]
+    controller.reset()
+    np.testing.assert_allclose(controller.integral, 0)
+
+
+def test_integral_is_read_only():
+    controller = ImpedanceController(MASS)
+    with pytest.raises(AttributeError):
+        controller.integral = np.ones(6)
+    view = controller.integral
+    with pytest.raises(ValueError):
+        view[0] = 1.0
+
+
+def test_windup_clamp_holds():
+    gains = ImpedanceGains()
+    controller = ImpedanceController(MASS, gains)
+    X_d = RigidTransform([0.0, 0.0, 0.06])
+    # 5 cm low and 0.5 rad off in yaw for 10 s: far more than the clamp allows.
+    X = RigidTransform(RotationMatrix.MakeZRotation(-0.5), [0.0, 0.0, 0.01])
+    for _ in range(10000):
+        controller.desired_wrench(X, ZERO_V, X_d, ZERO_V, np.zeros(3), 0.001)
+    integral_wrench = gains.I * controller.integral
+    assert np.all(np.abs(integral_wrench) <= gains.integral_limit + 1e-12)
+    np.testing.assert_allclose(integral_wrench[2], -gains.integral_limit[2])
+    np.testing.assert_allclose(integral_wrench[5], -gains.integral_limit[5])
+    # Unwinding starts at once when the error changes sign (no stored excess).
+    X_high = RigidTransform([0.0, 0.0, 0.07])
+    controller.desired_wrench(X_high, ZERO_V, X_d, ZERO_V, np.zeros(3), 0.001)
+    assert gains.I[2] * controller.integral[2] > -gains.integral_limit[2]
+
+
+def test_integrate_error_zero_gain_rows_stay_zero():
+    gains = ImpedanceGains(I=np.array([50.0, 50.0, 50.0, 0.0, 0.0, 0.25]))
+    out = integrate_error(np.zeros(6), np.ones(6), 1.0, gains)
+    np.testing.assert_allclose(out, [0.06, 0.06, 0.06, 0.0, 0.0, 0.2])
+
+
+def test_negative_dt_and_bad_mass_are_rejected():
+    with pytest.raises(ValueError):
+        ImpedanceController(0.0)
+    controller = ImpedanceController(MASS)
+    X = RigidTransform()
+    with pytest.raises(ValueError):
+        controller.desired_wrench(X, ZERO_V, X, ZERO_V, np.zeros(3), -1e-3)

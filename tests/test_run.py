@@ -1,0 +1,76 @@
+"""A short `drake-gait run` writes every output of DESIGN §4; bad input exits 2 in one line."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drake_gait import PACKAGE_DIR
+from drake_gait.cli import main
+
+CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+METRIC_KEYS = {"dropped", "rotation_rad", "lift_m", "max_position_error_m",
+               "max_orientation_error_rad", "gait_count", "sim_time_s", "wall_time_s",
+               "realtime_factor", "controller_tick_ms", "solver_failures"}
+LOG_SHAPES = {"object_pose": 7, "object_pose_desired": 7, "q": 12, "v": 12, "tau": 12,
+              "normal_force": 4, "quality": 3}
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    code = main(["run", str(CYLINDER), "--out", str(out), "--set", "task.duration=1.5",
+                 "--force"])
+    return out, code
+
+
+def test_short_run_writes_every_output(short_run):
+    out, code = short_run
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert METRIC_KEYS <= metrics.keys()
+    assert metrics["dropped"] is False
+    assert metrics["sim_time_s"] == pytest.approx(1.5, abs=0.02)
+    log = np.load(out / "log.npz")
+    n = len(log["t"])
+    assert n > 100
+    for key, width in LOG_SHAPES.items():
+        assert log[key].shape == (n, width), key
+    assert log["breaking_finger"].shape == (n,) and log["quality_rate"].shape == (n,)
+    html = (out / "recording.html").read_text()
+    assert "<html" in html.lower() and len(html) > 1_000_000  # meshcat inlined: works offline
+    for png in ("pose_error.png", "quality.png", "contact.png"):
+        assert (out / png).stat().st_size > 10_000
+
+
+def test_metrics_come_from_the_log(short_run):
+    """The held object is lifted, and the metrics agree with the logged poses."""
+    out, _ = short_run
+    metrics = json.loads((out / "metrics.json").read_text())
+    log = np.load(out / "log.npz")
+    pose = log["object_pose"]
+    assert metrics["lift_m"] == pytest.approx(pose[-1, 2] - pose[0, 2])
+    assert metrics["lift_m"] > 0.005  # really lifted off the pedestal
+    assert np.all(log["normal_force"][-10:] > 0.5)  # still held by all four
+
+
+def test_refuses_to_overwrite_a_run(short_run, capsys):
+    out, _ = short_run
+    assert main(["run", str(CYLINDER), "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, words", [
+    (["run", "missing.yaml", "--out", "x"], "cannot read"),
+    (["run", str(CYLINDER), "--out", "x", "--set", "object.mass=-2"], "object.mass"),
+    (["run", str(CYLINDER)], "--out"),
+    (["fly"], "invalid choice"),
+])
+def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "drake_gait.cli", *args], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0] and "Traceback" not in proc.stderr

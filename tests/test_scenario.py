@@ -1,0 +1,74 @@
+import pytest
+
+from drake_gait.scenario import Scenario, ScenarioError, load_scenario
+
+SCENARIOS = ["cylinder.yaml", "ellipsoid.yaml", "cylinder_no_gaits.yaml"]
+
+
+def test_defaults_are_the_papers_cylinder_task():
+    s = load_scenario()
+    assert s.object.shape == "cylinder" and s.object.size == [0.03, 0.10]
+    assert s.object.mass == 0.5
+    assert s.task.lift == 0.011 and s.task.yaw_rate == 0.2 and s.task.duration >= 66
+    assert s.controller.gaits is True
+    assert s.believed_object_mass() == 0.5
+    assert s.plant.time_step == 0.001
+    assert s.plant.discrete_contact_approximation == "sap"
+    assert s.plant.contact_model == "hydroelastic_with_fallback"
+
+
+def test_partial_file_keeps_other_defaults(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("object:\n  mass: 0.7\ncontroller:\n  object_mass: 0.5\n")
+    s = load_scenario(path)
+    assert s.object.mass == 0.7 and s.object.shape == "cylinder"
+    assert s.believed_object_mass() == 0.5
+    assert s.task == Scenario().task
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_shipped_scenarios_load(name):
+    from drake_gait import PACKAGE_DIR
+
+    s = load_scenario(PACKAGE_DIR.parent / "sim" / "scenarios" / name)
+    assert s.task.lift == 0.011 and s.task.yaw_rate == 0.2
+    assert s.task.duration * s.task.yaw_rate >= 4 * 3.14159  # two full turns of command
+    assert s.controller.gaits == (name != "cylinder_no_gaits.yaml")
+
+
+def test_set_overrides_are_layered_on_the_file(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("object:\n  mass: 0.7\n")
+    s = load_scenario(path, ["object.mass=0.6", "task.duration=5", "object.size=[0.04, 0.12]",
+                             "disturbance=[{start: 1, end: 2, force: [2, 0, 0]}]"])
+    assert s.object.mass == 0.6 and s.task.duration == 5 and s.object.size == [0.04, 0.12]
+    assert s.disturbance[0].force == [2.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("overrides, field", [
+    (["object.bogus=1"], "bogus"),
+    (["object.mass=heavy"], "object.mass"),
+    (["controller.gaits=[1]"], "controller.gaits"),
+    (["object.mass=-1"], "object.mass"),
+    (["object.shape=cone"], "object.shape"),
+    (["object.size=[0.03]"], "object.size"),
+    (["object.size=[0.2, 0.1]"], "object.size"),
+    (["task.duration=.nan"], "task.duration"),
+    (["disturbance=[{start: 2, end: 1}]"], "disturbance[0]"),
+    (["nokey"], "nokey"),
+])
+def test_bad_input_names_the_field(overrides, field):
+    with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        load_scenario(None, overrides)
+
+
+def test_unknown_key_in_file_is_named(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("object:\n  colour: red\n")
+    with pytest.raises(ScenarioError, match="colour"):
+        load_scenario(path)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_scenario(tmp_path / "absent.yaml")

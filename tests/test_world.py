@@ -1,0 +1,86 @@
+"""The sim side: a free object, a computed initial grasp, a pedestal under the object."""
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_gait.scenario import load_scenario
+from drake_gait.world import add_world, surface_point
+
+# Objects across DESIGN §3's range; the grasp must be computed for each, not tabled.
+OBJECTS = [
+    [],
+    ["object.shape=ellipsoid", "object.size=[0.035, 0.03, 0.05]"],
+    ["object.size=[0.025, 0.08]"],
+    ["object.size=[0.045, 0.14]"],
+    ["object.shape=sphere", "object.size=[0.045]"],
+    ["object.shape=capsule", "object.size=[0.03, 0.06]"],
+    ["object.shape=box", "object.size=[0.09, 0.06, 0.12]"],
+    ["object.shape=ellipsoid", "object.size=[0.045, 0.025, 0.07]"],
+]
+HYDROELASTIC_LAYER = 0.001  # m: the deepest the compliant fingertips may start inside
+
+
+def _built(overrides):
+    builder = DiagramBuilder()
+    world = add_world(builder, load_scenario(None, overrides))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = world.plant.GetMyMutableContextFromRoot(context)
+    world.set_initial_state(plant_context)
+    return world, plant_context
+
+
+def test_object_is_a_free_body(cylinder_world):
+    plant, body = cylinder_world.plant, cylinder_world.object_body
+    assert body.is_floating_base_body()
+    assert plant.num_positions(cylinder_world.object_instance) == 7
+    assert plant.num_velocities(cylinder_world.object_instance) == 6
+    assert body.default_mass() == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("overrides", OBJECTS, ids=lambda o: " ".join(o) or "cylinder")
+def test_initial_grasp_touches_every_object_and_it_rests_on_the_pedestal(overrides):
+    world, plant_context = _built(overrides)
+    plant = world.plant
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    inspector = query.inspector()
+    (object_geometry,) = plant.GetCollisionGeometriesForBody(world.object_body)
+    for tip in world.fingertip_geometries:
+        d = query.ComputeSignedDistancePairClosestPoints(tip, object_geometry).distance
+        assert -HYDROELASTIC_LAYER <= d <= 0.001, inspector.GetName(tip)
+    pedestal = next(g for g in inspector.GetAllGeometryIds()
+                    if inspector.GetName(g) == "pedestal")
+    d = query.ComputeSignedDistancePairClosestPoints(object_geometry, pedestal).distance
+    assert abs(d) < 1e-6
+    q = world.q0
+    hand = plant.GetJointIndices(world.hand)
+    lo = np.concatenate([plant.get_joint(j).position_lower_limits() for j in hand])
+    hi = np.concatenate([plant.get_joint(j).position_upper_limits() for j in hand])
+    assert np.all(q >= lo) and np.all(q <= hi)
+
+
+def test_surface_point_of_an_ellipse_and_a_box():
+    from drake_gait.scenario import ObjectConfig
+
+    e = ObjectConfig(shape="ellipsoid", size=[0.04, 0.03, 0.05])
+    p, n = surface_point(e, np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(p, [0, 0.03, 0])
+    np.testing.assert_allclose(n, [0, 1, 0])
+    u = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    p, n = surface_point(e, u)
+    assert (p[0] / 0.04) ** 2 + (p[1] / 0.03) ** 2 == pytest.approx(1.0)
+    np.testing.assert_allclose(n, np.array([p[0] / 0.04**2, p[1] / 0.03**2, 0])
+                               / np.linalg.norm([p[0] / 0.04**2, p[1] / 0.03**2]))
+    b = ObjectConfig(shape="box", size=[0.08, 0.06, 0.1])
+    p, n = surface_point(b, u)
+    np.testing.assert_allclose(p, [0.03, 0.03, 0])
+    np.testing.assert_allclose(n, [0, 1, 0])
+
+
+def test_pair_friction_combines_to_the_scenarios():
+    from drake_gait.world import FINGERTIP_FRICTION, pair_friction
+
+    for mu in (0.6, 1.0, 1.2):
+        m = pair_friction(mu)
+        assert 2 * m * FINGERTIP_FRICTION / (m + FINGERTIP_FRICTION) == pytest.approx(mu)
