@@ -25,6 +25,9 @@ _A_NEGLIGIBLE = 1e-12
 # accepted up to _SOLVER_SLACK outside the box and then made exact (see _restore_equality).
 _CONSTRAINT_TOL = 1e-9
 _SOLVER_SLACK = 1e-6
+# CLP's vertices are normally on the hyperplane to rounding (~1e-16); above this residual the
+# answer came from a tolerance-blurred vertex and is cleaned up.
+_RESIDUAL_TO_RESTORE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -74,9 +77,7 @@ class GaitLp:
         """The program, for inspection; its structure never changes after construction."""
         return self._prog
 
-    def solve(
-        self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002
-    ) -> GaitLpSolution:
+    def solve(self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002) -> GaitLpSolution:
         """Solves LP (8) for this tick.
 
         Args:
@@ -104,13 +105,13 @@ class GaitLp:
         a_norm = math.sqrt(a @ a)
         a_hat = a / a_norm if a_norm > _A_NEGLIGIBLE else np.zeros(3)
         # Decide exactly, before the solver's tolerances can blur it, whether the hyperplane
-        # meets the box: a_hat . qdot ranges over [lowest, highest] on the box.
+        # meets the box: over the box a_hat . qdot spans [sum min(a_lb, a_ub), sum max(...)].
         a_lb, a_ub = a_hat * lb, a_hat * ub
         if np.minimum(a_lb, a_ub).sum() > 0.0 or np.maximum(a_lb, a_ub).sum() < 0.0:
             return self._fail(g, qdot_prev)
 
-        # On the hyperplane g . qdot equals g_t . qdot, g_t the part of g along it, and the
-        # argmax ignores |g_t|; the solver's absolute optimality tolerances do not. Eq. (7)'s
+        # On the hyperplane g . qdot equals g_t . qdot, g_t the part of g tangent to it. The
+        # argmax ignores |g_t|, the solver's absolute optimality tolerances do not: eq. (7)'s
         # |g| shrinks towards 0 as the finger nears its best contact, and a g nearly normal
         # to the hyperplane leaves a tiny g_t: unscaled, both stopped at suboptimal vertices.
         g_t = g - (g @ a_hat) * a_hat
@@ -130,7 +131,7 @@ class GaitLp:
         # Within CLP's tolerance a vertex can sit just outside the box or just off the
         # hyperplane (a box corner within 1e-7 of it); make (8b) and (8d) exact, then (8c).
         qdot = np.minimum(np.maximum(qdot, lb), ub)
-        if abs(a_hat @ qdot) > _CONSTRAINT_TOL:
+        if abs(a_hat @ qdot) > _RESIDUAL_TO_RESTORE:
             qdot = _restore_equality(qdot, a_hat, lb, ub)
             if abs(a_hat @ qdot) > _CONSTRAINT_TOL:
                 return self._fail(g, qdot_prev)

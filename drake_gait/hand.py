@@ -57,10 +57,14 @@ class HandModel:
         self.q_max = np.array([j.position_upper_limits()[0] for j in joints])
         self.q_mid = 0.5 * (self.q_min + self.q_max)
         self._world = self.plant.world_frame()
+        self._q = np.full(N_FINGERS * N_JOINTS, np.nan)
 
     def update(self, q: np.ndarray) -> None:
-        """Sets the joint angles every later query of this tick reads."""
-        self.plant.SetPositions(self.context, q)
+        """Sets the joint angles every later query of this tick reads. The controller's systems
+        share one HandModel, so repeating the same q in a tick costs nothing."""
+        if not np.array_equal(q, self._q):
+            self._q = np.array(q, dtype=float)
+            self.plant.SetPositions(self.context, self._q)
 
     def X_WT(self, k: int):
         """Pose of finger k's fingertip frame (at the centre of its sphere) in the world."""

@@ -67,17 +67,75 @@ class TaskConfig:
 
 @dc.dataclass
 class ControllerConfig:
-    """What the controller believes and how it is tuned (the paper's §6.2 where it applies)."""
+    """What the controller believes and how it is tuned: the paper's §6.2 values where it gives
+    them. The same values serve every object (the controller never sees the object's shape)."""
 
     gaits: bool = True
     """False runs the manipulation controller alone (the paper's Fig. 5a)."""
     object_mass: float | None = None
     """The mass the controller believes (kg); None means the object's true mass."""
+    period: float = 0.002
+    """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
+    the joint torque loop runs at the plant's step."""
+
+    # Grasp quality (§3) and the gait LP (8).
+    w1: float = 0.99
+    w2: float = 0.01
+    quality_threshold: float = 0.0
+    """δ_Q: a gait starts when Q drops below it (and all four fingertips hold)."""
+    quality_rate_stop: float = 1e-5
+    """δ: a gait ends when the LP's optimal Q̇ falls below it."""
+    qdot_max: float = 1.0
+    """(8b): |q̇| ≤ qdot_max (rad/s)."""
+    sigma: float = 0.002
+    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s)."""
+    min_gait_time: float = 0.1
+    """Hysteresis: a gait lasts at least this long (s) before it may end..."""
+    min_hold_time: float = 0.2
+    """...and the four fingers hold at least this long (s) before the next gait starts."""
+
+    # Velocity-force law (9).
+    Kv: list[float] = dc.field(default_factory=lambda: [0.1, 0.1, 0.1])
+    Kf: list[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
+    gait_normal_force: float = 0.5
+    """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
+
+    # Manipulation controller: impedance (11) and the force QP (12).
+    K: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 10.0, 10.0, 2.5])
+    B: list[float] = dc.field(default_factory=lambda: [5.0, 5.0, 5.0, 0.1, 0.1, 0.025])
+    I: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 1.0, 1.0, 0.25])
+    integral_limit: list[float] = dc.field(
+        default_factory=lambda: [3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
+    """Anti-windup: |I^d ∫e| is clamped per component (N, N·m)."""
+    alpha: list[float] = dc.field(default_factory=lambda: [0.01, 0.01, 1000.0])
+    """α1, α2, α3 of (12a)."""
+    friction: float = 0.5
+    """μ of the controller's friction pyramids: a conservative guess, not the object's."""
+    pyramid_edges: int = 4
+    min_normal_force: float = 1.0
+    """Squeeze margin: each holding fingertip pushes at least this hard (N); 0 is the paper's
+    QP exactly."""
+
+    # Joint torque tracking (§2).
+    torque_kp: float = 1.0
+    torque_ki: float = 50.0
+    """PI gains of the torque loop on the torque error (dimensionless, 1/s)."""
+
+    # The interim grasp-and-hold controller (kept for the plant-only benchmark).
     hold_squeeze: float = 0.006
-    """Interim grasp-and-hold controller: how deep inside the surface its fingertip targets
-    lie (m)."""
+    """How deep inside the surface the hold posture's fingertip targets lie (m)."""
     hold_stiffness: float = 5.0
-    """Interim grasp-and-hold controller: joint stiffness (N·m/rad), damping is 1/20 of it."""
+    """Joint stiffness of the hold (N·m/rad); damping is 1/20 of it."""
+
+
+@dc.dataclass
+class ActuatorConfig:
+    """The hand's motors as the simulator models them (sim side)."""
+
+    time_constant: float = 0.005
+    """First-order lag (s) from commanded to produced joint torque."""
+    torque_sensor_noise: float = 0.0
+    """Standard deviation (N·m) of the joint torque sensors."""
 
 
 @dc.dataclass
@@ -119,6 +177,7 @@ class Scenario:
     task: TaskConfig = dc.field(default_factory=TaskConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     sensors: SensorConfig = dc.field(default_factory=SensorConfig)
+    actuator: ActuatorConfig = dc.field(default_factory=ActuatorConfig)
     disturbance: list[DisturbanceWindow] = dc.field(default_factory=list)
     plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
     seed: int = 0

@@ -74,7 +74,9 @@ def test_solution_does_not_depend_on_the_scale_of_g_or_a():
         small = lp.solve(1e-7 * g, 1e-6 * a, qdot_prev, qdot_min, qdot_max, sigma)
         assert small.success == unit.success
         if unit.success:
-            assert small.quality_rate == pytest.approx(1e-7 * unit.quality_rate, rel=1e-9, abs=1e-18)
+            assert small.quality_rate == pytest.approx(
+                1e-7 * unit.quality_rate, rel=1e-9, abs=1e-18
+            )
             _assert_constraints_hold(small, a, qdot_prev, qdot_min, qdot_max, sigma)
 
 
@@ -119,6 +121,35 @@ def test_hyperplane_grazing_the_box_is_decided_exactly(gap):
         assert sol.success
         _assert_constraints_hold(sol, a, qdot_prev, -1.0, 1.0, 0.002)
         np.testing.assert_allclose(sol.qdot_des, [0.102, 0.202, 0.0], atol=1e-12)
+
+
+def test_hyperplanes_grazing_box_corners_solve_exactly():
+    """Axis-aligned a within 1e-11..1e-5 of a box face: CLP alone lands up to 1e-7 off (8c)."""
+    rng = np.random.default_rng(2)
+    lp = GaitLp()
+    solved = 0
+    for _ in range(300):
+        a = np.eye(3)[rng.integers(3)] * rng.choice([-1.0, 1.0])
+        if rng.random() < 0.5:
+            a = a + 1e-3 * rng.normal(size=3)
+        sigma = rng.choice([0.002, 0.05])
+        gap = rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-11, -5)
+        qdot_prev = rng.uniform(-0.5, 0.5, 3)
+        a_hat = a / np.linalg.norm(a)
+        lowest = a_hat @ np.where(a_hat > 0, qdot_prev - sigma, qdot_prev + sigma)
+        qdot_prev -= a_hat * (lowest - gap)  # now min over the box of a_hat . qdot ~ gap
+        lb, ub = _box(qdot_prev, -1.0, 1.0, sigma)
+        feasible = (a_hat @ np.where(a_hat > 0, lb, ub)) <= 0.0
+        g = rng.normal(size=3)
+        sol = lp.solve(g, a, qdot_prev, sigma=sigma)
+        assert sol.success == feasible
+        if feasible:
+            _assert_constraints_hold(sol, a, qdot_prev, -1.0, 1.0, sigma)
+            best = _reference(g, a, qdot_prev, -1.0, 1.0, sigma)
+            if best is not None:
+                assert sol.quality_rate == pytest.approx(best, abs=1e-6)
+            solved += 1
+    assert solved > 100
 
 
 def test_empty_box_fails_and_keeps_previous():

@@ -294,7 +294,9 @@ def test_quality_rate_weights_manipulability_near_a_limit():
     q_min, q_max = np.zeros(3), np.full(3, 4.0)
     q = np.array([0.1, 2.0, 2.0])  # joint 0 below the band, towards q_min
     zero_J = np.zeros((3, 3))
-    g = quality_rate_gradient(P_UNIT, P_UNIT[0], zero_J, q, q_min, q_max, default_q_thres(q_min, q_max))
+    g = quality_rate_gradient(
+        P_UNIT, P_UNIT[0], zero_J, q, q_min, q_max, default_q_thres(q_min, q_max)
+    )
     unweighted = 0.01 * (2.0 - 0.1) / 16.0
     c0 = np.log(1.0 / 0.1) + 1.0
     np.testing.assert_allclose(g, [c0 * unweighted, 0.0, 0.0], rtol=1e-14)

@@ -135,3 +135,11 @@ class TactileSensorArray(LeafSystem):
 
     def _calc_p_TC(self, context, output):
         output.SetFromVector(self._eval(context)[:, 1:].ravel())
+
+
+def contacts_in_world(hand, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``contact_in_world`` for all four fingertips of an updated ``HandModel``: p_WC and n_W,
+    each (4, 3), from the tactile readings p_TC (12,)."""
+    readings = np.asarray(p_TC).reshape(N_FINGERS, 3)
+    pairs = [contact_in_world(hand.X_WT(k), readings[k]) for k in range(N_FINGERS)]
+    return np.array([p for p, _ in pairs]), np.array([n for _, n in pairs])
