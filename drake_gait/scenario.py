@@ -119,7 +119,8 @@ class ControllerConfig:
     # Joint torque tracking (§2).
     torque_kp: float = 1.0
     torque_ki: float = 50.0
-    """PI gains of the torque loop on the torque error (dimensionless, 1/s)."""
+    torque_kd: float = 0.0
+    """PID gains of the torque loop on the torque error (dimensionless, 1/s, s)."""
 
     # The interim grasp-and-hold controller (kept for the plant-only benchmark).
     hold_squeeze: float = 0.006
