@@ -175,8 +175,8 @@ class ForceQpSolution:
     inactive fingers); ``lam`` (N n_edges,): the pyramid coefficients λ;
     ``delta`` (6,): the wrench residual Δ = F_des - G f of (12c), in the
     paper's order. On failure ``success`` is False, ``f`` and ``lam`` are the
-    previous solution's and ``delta`` is ``F_des - G f_prev`` (NaN if the
-    inputs were not finite).
+    previous solution's (``lam`` NaN when the caller passed ``f_prev``) and
+    ``delta`` is ``F_des - G f_prev`` (NaN if the inputs were not finite).
     """
 
     success: bool
@@ -220,6 +220,11 @@ class ContactForceQp:
 
     A failed solve or non-finite input never raises: :meth:`solve` returns
     ``success=False`` with ``f = f_prev`` and increments :attr:`failures`.
+
+    ``f_prev`` is remembered here between solves by default; a LeafSystem, whose
+    tick-to-tick memory must live in its Context, passes ``f_prev`` explicitly
+    instead, and the solve is then a pure function of its arguments (the
+    program's coefficients are scratch, overwritten by every solve).
     """
 
     def __init__(
@@ -285,14 +290,33 @@ class ContactForceQp:
         self._f_prev = np.zeros((self.n_contacts, 3))
         self._lam_prev = np.zeros(self.n_contacts * self.n_edges)
 
-    def _failure(self, F_des: np.ndarray, G: np.ndarray | None) -> ForceQpSolution:
+    def _failure(
+        self, F_des: np.ndarray, G: np.ndarray | None, f_prev: np.ndarray | None
+    ) -> ForceQpSolution:
         self.failures += 1
-        f = self._f_prev.copy()
+        if f_prev is None:
+            f, lam = self._f_prev.copy(), self._lam_prev.copy()
+        else:
+            # The caller owns the memory and gave only forces: the λ behind them is unknown.
+            f, lam = f_prev.copy(), np.full(self.n_contacts * self.n_edges, np.nan)
         delta = np.full(6, np.nan)
         F_des = np.asarray(F_des)
-        if G is not None and F_des.shape == (6,) and np.all(np.isfinite(F_des)):
+        if (
+            G is not None
+            and F_des.shape == (6,)
+            and np.all(np.isfinite(F_des))
+            and np.all(np.isfinite(f))
+        ):
             delta = F_des - G @ f.reshape(-1)
-        return ForceQpSolution(False, f, self._lam_prev.copy(), delta)
+        return ForceQpSolution(False, f, lam, delta)
+
+    def _checked_f_prev(self, f_prev) -> np.ndarray | None:
+        if f_prev is None:
+            return None
+        f_prev = np.array(f_prev, dtype=float)
+        if f_prev.size != 3 * self.n_contacts:
+            raise ValueError(f"f_prev must have {3 * self.n_contacts} entries, got {f_prev.size}")
+        return f_prev.reshape(self.n_contacts, 3)
 
     def solve(
         self,
@@ -303,8 +327,9 @@ class ContactForceQp:
         mu: float | np.ndarray,
         active: np.ndarray,
         f_min: float = 0.0,
+        f_prev: np.ndarray | None = None,
     ) -> ForceQpSolution:
-        """Solves (12) for this tick and remembers the result as the next f_prev.
+        """Solves (12) for this tick; without ``f_prev``, remembers the result as the next f_prev.
 
         Args:
             F_des: (6,) wrench the fingers must apply to the object (paper order, W).
@@ -317,8 +342,14 @@ class ContactForceQp:
             active: (N,) bool, False for the breaking finger I_b.
             f_min: minimum normal force [N] for each active finger (extension;
                 0 is the paper's QP).
+            f_prev: (N, 3) or (3N,) the f_prev of (12a), for a caller that keeps it in its
+                own state (a LeafSystem's discrete state): then this object's own memory
+                (:attr:`f_prev`) is neither read nor written, and a failure returns this
+                ``f_prev`` (with ``lam`` NaN, since only the forces are known). None (the
+                default) uses and updates the remembered previous solution.
         """
         N, n_edges = self.n_contacts, self.n_edges
+        f_prev = self._checked_f_prev(f_prev)
         G = None
         try:
             F_des = np.asarray(F_des, dtype=float).reshape(-1)
@@ -343,14 +374,20 @@ class ContactForceQp:
             B = np.zeros((3 * N, N * n_edges))
             B[self._B_rows, self._B_cols] = pyramids
         except (ValueError, TypeError):
-            return self._failure(F_des, G)
+            return self._failure(F_des, G, f_prev)
 
         a1, a2, _ = self.alpha
-        f_prev = self._f_prev.reshape(-1)
+        remember = f_prev is None
+        if remember:
+            f_prev_flat = self._f_prev.reshape(-1)
+        elif np.all(np.isfinite(f_prev)):
+            f_prev_flat = f_prev.reshape(-1)
+        else:
+            return self._failure(F_des, G, f_prev)
         self._force_cost.evaluator().UpdateCoefficients(
             2.0 * (a1 + a2) * (B.T @ B),
-            -2.0 * a2 * (B.T @ f_prev),
-            a2 * float(f_prev @ f_prev),
+            -2.0 * a2 * (B.T @ f_prev_flat),
+            a2 * float(f_prev_flat @ f_prev_flat),
             is_convex=True,
         )
         self._wrench.evaluator().UpdateCoefficients(np.hstack([G @ B, np.eye(6)]), F_des)
@@ -365,16 +402,17 @@ class ContactForceQp:
         try:
             result = self._solver.Solve(self._prog, None, self._options)
         except RuntimeError:
-            return self._failure(F_des, G)
+            return self._failure(F_des, G, f_prev)
         if not result.is_success():
-            return self._failure(F_des, G)
+            return self._failure(F_des, G, f_prev)
         lam = result.GetSolution(self._lam)
         if not np.all(np.isfinite(lam)):
-            return self._failure(F_des, G)
+            return self._failure(F_des, G, f_prev)
         # ADMM meets bounds only to eps; project so λ >= 0 and inactive λ == 0 hold exactly.
         lam = np.clip(lam, 0.0, ub)
         f = (B @ lam).reshape(N, 3)
         delta = F_des - G @ f.reshape(-1)
-        self._f_prev = f.copy()
-        self._lam_prev = lam.copy()
+        if remember:
+            self._f_prev = f.copy()
+            self._lam_prev = lam.copy()
         return ForceQpSolution(True, f, lam, delta)

@@ -40,6 +40,7 @@ __all__ = [
     "impedance_wrench",
     "integrate_error",
     "pose_error",
+    "velocity_error",
 ]
 
 
@@ -89,6 +90,12 @@ class ImpedanceGains:
             value.flags.writeable = False
             object.__setattr__(self, name, value)
 
+    @classmethod
+    def from_config(cls, config) -> ImpedanceGains:
+        """The gains of a scenario's ``controller:`` section (a ``ControllerConfig``: its
+        ``K``, ``B``, ``I`` and ``integral_limit`` lists, in the paper's order)."""
+        return cls(K=config.K, B=config.B, I=config.I, integral_limit=config.integral_limit)
+
 
 def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
     """The pose error ``e = x_o - x_des`` of eq. (11), as a (6,) array in W.
@@ -104,6 +111,17 @@ def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
     rotation_vector = angle_axis.angle() * angle_axis.axis()
     p_error = X_WO.translation() - X_WOd.translation()
     return np.concatenate([p_error, rotation_vector])
+
+
+def velocity_error(V_WO: SpatialVelocity, V_WOd: SpatialVelocity) -> np.ndarray:
+    """The velocity error ``ė = ẋ_o - ẋ_des`` of eq. (11), (6,) in W, in the paper's order
+    ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``)."""
+    return np.concatenate(
+        [
+            V_WO.translational() - V_WOd.translational(),
+            V_WO.rotational() - V_WOd.rotational(),
+        ]
+    )
 
 
 def integrate_error(
@@ -191,12 +209,7 @@ class ImpedanceController:
         if dt < 0:
             raise ValueError(f"dt must be >= 0, got {dt}")
         e = pose_error(X_WO, X_WOd)
-        e_dot = np.concatenate(
-            [
-                V_WO.translational() - V_WOd.translational(),
-                V_WO.rotational() - V_WOd.rotational(),
-            ]
-        )
+        e_dot = velocity_error(V_WO, V_WOd)
         self._integral = integrate_error(self._integral, e, dt, self.gains)
         return impedance_wrench(
             e, e_dot, self._integral, a_WOd_translational, self.mass, self.gains, self.gravity

@@ -30,8 +30,13 @@ class _Stop(Exception):
 
 
 def start_meshcat(port: int | None = None) -> Meshcat:
-    """A Meshcat server on localhost only (MeshcatParams listens on all interfaces by default)."""
-    return Meshcat(MeshcatParams(host="localhost", port=port))
+    """A Meshcat server on localhost only (MeshcatParams listens on all interfaces by default),
+    its camera framed on the hand; the grid is hidden because it would cut the object."""
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=port))
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetCameraPose([0.22, -0.30, 0.20], [0.0, 0.0, 0.01])
+    return meshcat
 
 
 def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,

@@ -180,12 +180,11 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "object_collision", props)
     plant.RegisterVisualGeometry(body, RigidTransform(), shape, "object_visual",
                                  [0.85, 0.85, 0.8, 0.9])
-    # A stripe on the object so its rotation reads in the recording.
-    hx, hy, _ = obj.half_extents()
-    plant.RegisterVisualGeometry(body, RigidTransform([hx * 0.55, 0, 0]),
-                                 Box(hx * 0.9, 0.006, 0.006), "object_marker", [0.8, 0.1, 0.1, 1])
+    # A stripe across the object's top so its rotation reads in the recording.
+    hx, _, hz = obj.half_extents()
+    plant.RegisterVisualGeometry(body, RigidTransform([hx * 0.45, 0, hz]),
+                                 Box(hx * 0.9, 0.005, 0.002), "object_marker", [0.8, 0.1, 0.1, 1])
 
-    _, _, hz = obj.half_extents()
     w, d, h = PEDESTAL_SIZE
     X_WP = RigidTransform([0, 0, -hz - h / 2])
     pedestal = ProximityProperties()

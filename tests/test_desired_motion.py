@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.analysis import Simulator
 
 from drake_gait.scenario import TaskConfig
 from drake_gait.systems.desired_motion import DesiredObjectMotion, lift_profile
@@ -20,10 +21,29 @@ def test_lift_profile_is_rest_to_rest():
         assert (zd1 - zd0) / h == pytest.approx(zdd0, rel=1e-4)
 
 
-def test_system_outputs_at_chosen_times():
-    X_WO0 = RigidTransform([0.01, 0.0, 0.0])
-    dut = DesiredObjectMotion(TaskConfig(lift=0.011, lift_duration=1.0, yaw_rate=0.2), X_WO0)
+def _initialized(X_WO0):
+    dut = DesiredObjectMotion(TaskConfig(lift=0.011, lift_duration=1.0, yaw_rate=0.2))
     context = dut.CreateDefaultContext()
+    dut.GetInputPort("X_WO").FixValue(context, X_WO0)
+    simulator = Simulator(dut, context)
+    simulator.Initialize()  # runs the initialization event that latches X_WO
+    return dut, simulator.get_mutable_context()
+
+
+def test_starts_from_the_tracked_pose_latched_at_initialization():
+    dut, context = _initialized(RigidTransform([0.01, 0.0, 0.0]))
+    # Later tracker readings do not move the task's origin.
+    dut.GetInputPort("X_WO").FixValue(context, RigidTransform([0.5, 0.5, 0.5]))
+    context.SetTime(2.0)
+    np.testing.assert_allclose(dut.GetOutputPort("X_WOd").Eval(context).translation(),
+                               [0.01, 0.0, 0.011])
+    pose = dut.GetOutputPort("pose").Eval(context)
+    np.testing.assert_allclose(pose[:3], [0.01, 0.0, 0.011])
+    np.testing.assert_allclose(pose[3:], [np.cos(0.2), 0, 0, np.sin(0.2)], atol=1e-12)
+
+
+def test_system_outputs_at_chosen_times():
+    dut, context = _initialized(RigidTransform([0.01, 0.0, 0.0]))
     context.SetTime(5.0)
     X = dut.GetOutputPort("X_WOd").Eval(context)
     np.testing.assert_allclose(X.translation(), [0.01, 0.0, 0.011])

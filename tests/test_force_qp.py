@@ -377,3 +377,35 @@ def test_bad_input_fails_softly_and_keeps_previous_force(corrupt):
     # And the next good tick recovers.
     again = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
     assert again.success and qp.failures == 1
+
+
+def test_explicit_f_prev_is_used_and_leaves_the_memory_alone():
+    p_WC, n_W, p_WO = cylinder_grasp()
+    F_2 = np.array([1.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
+    alpha = (0.01, 100.0, 1000.0)  # a heavy α2 makes the f_prev pull visible
+    f_prev = np.tile([0.0, 0.0, WEIGHT / 4], (4, 1)) - 0.5 * n_W
+    qp = ContactForceQp(alpha=alpha)
+    solution = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev.reshape(-1))
+    assert solution.success
+    _, expected = reference_solution(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev, alpha)
+    np.testing.assert_allclose(solution.f, expected, atol=1e-4)
+    _, without = reference_solution(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, np.zeros((4, 3)), alpha)
+    assert np.abs(solution.f - without).max() > 1e-2  # f_prev mattered
+    # The caller owns the memory: the object's own f_prev is untouched...
+    np.testing.assert_array_equal(qp.f_prev, 0.0)
+    # ...so the same call twice gives the same answer (a pure function of its arguments).
+    again = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev)
+    np.testing.assert_allclose(again.f, solution.f, atol=1e-9)
+
+
+def test_explicit_f_prev_is_returned_on_failure():
+    p_WC, n_W, p_WO = cylinder_grasp()
+    F_des = np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])
+    f_prev = np.arange(12.0).reshape(4, 3)
+    qp = ContactForceQp()
+    bad = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev)
+    assert not bad.success and qp.failures == 1
+    np.testing.assert_array_equal(bad.f, f_prev)
+    assert np.all(np.isnan(bad.lam))
+    with pytest.raises(ValueError):
+        qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=np.zeros(5))

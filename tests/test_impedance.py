@@ -12,7 +12,9 @@ from drake_gait.impedance import (
     impedance_wrench,
     integrate_error,
     pose_error,
+    velocity_error,
 )
+from drake_gait.scenario import ControllerConfig
 
 MASS = 0.5
 G = 9.81
@@ -165,3 +167,27 @@ def test_negative_dt_and_bad_mass_are_rejected():
     X = RigidTransform()
     with pytest.raises(ValueError):
         controller.desired_wrench(X, ZERO_V, X, ZERO_V, np.zeros(3), -1e-3)
+
+
+def test_gains_from_config():
+    config = ControllerConfig(
+        K=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        B=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+        I=[7.0, 8.0, 9.0, 1.0, 0.0, 0.5],
+        integral_limit=[1.0, 1.0, 2.0, 0.01, 0.02, 0.03],
+    )
+    gains = ImpedanceGains.from_config(config)
+    np.testing.assert_array_equal(gains.K, config.K)
+    np.testing.assert_array_equal(gains.B, config.B)
+    np.testing.assert_array_equal(gains.I, config.I)
+    np.testing.assert_array_equal(gains.integral_limit, config.integral_limit)
+    # The scenario's defaults are the paper's §6.2 gains.
+    defaults = ImpedanceGains.from_config(ControllerConfig())
+    for name in ("K", "B", "I", "integral_limit"):
+        np.testing.assert_array_equal(getattr(defaults, name), getattr(ImpedanceGains(), name))
+
+
+def test_velocity_error_is_translational_first():
+    V = SpatialVelocity(w=[0.1, 0.2, 0.3], v=[1.0, 2.0, 3.0])
+    V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.5, 0.0, 0.0])
+    np.testing.assert_allclose(velocity_error(V, V_d), [0.5, 2.0, 3.0, 0.1, 0.2, 0.1])

@@ -2,7 +2,8 @@
 
 The lift follows a quintic (zero velocity and acceleration at both ends) over
 ``task.lift_duration``; the yaw turns at ``task.yaw_rate`` from t = 0, as in the paper, where the
-rotation and the lift start together.
+rotation and the lift start together. The motion starts from the object's pose as the tracker
+reports it at t = 0 (latched at initialization), not from the simulator's truth.
 """
 
 import numpy as np
@@ -35,22 +36,34 @@ def desired_object_motion(t: float, task: TaskConfig, X_WO0: RigidTransform):
     return X_WOd, V_WOd, A_WOd
 
 
+def pose_vector(X: RigidTransform) -> np.ndarray:
+    """[x, y, z, qw, qx, qy, qz] of a pose, the layout of the run's log."""
+    q = X.rotation().ToQuaternion()
+    return np.array([*X.translation(), q.w(), q.x(), q.y(), q.z()])
+
+
 class DesiredObjectMotion(LeafSystem):
-    """The desired object pose, spatial velocity and acceleration in the world frame.
+    """The desired object pose, spatial velocity and acceleration in the world frame, and the
+    pose as a 7-vector for logging.
 
     .. pydrake_system::
 
         name: DesiredObjectMotion
+        input_ports:
+        - X_WO
         output_ports:
         - X_WOd
         - V_WOd
         - A_WOd
+        - pose
     """
 
-    def __init__(self, task: TaskConfig, X_WO0: RigidTransform):
+    def __init__(self, task: TaskConfig):
         super().__init__()
         self._task = task
-        self._X_WO0 = X_WO0
+        self._X_WO = self.DeclareAbstractInputPort("X_WO", AbstractValue.Make(RigidTransform()))
+        self._X_WO0 = self.DeclareAbstractState(AbstractValue.Make(RigidTransform()))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._latch)
         self.DeclareAbstractOutputPort(
             "X_WOd", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
         )
@@ -61,8 +74,17 @@ class DesiredObjectMotion(LeafSystem):
             "A_WOd", lambda: AbstractValue.Make(SpatialAcceleration()), self._calc_acceleration
         )
 
+        self.DeclareVectorOutputPort("pose", 7, self._calc_pose_vector)
+
+    def _latch(self, context, state):
+        state.get_mutable_abstract_state(self._X_WO0).set_value(self._X_WO.Eval(context))
+
     def _motion(self, context):
-        return desired_object_motion(context.get_time(), self._task, self._X_WO0)
+        X_WO0 = context.get_abstract_state(self._X_WO0).get_value()
+        return desired_object_motion(context.get_time(), self._task, X_WO0)
+
+    def _calc_pose_vector(self, context, output):
+        output.SetFromVector(pose_vector(self._motion(context)[0]))
 
     def _calc_pose(self, context, output):
         output.set_value(self._motion(context)[0])

@@ -1,0 +1,224 @@
+"""GraspQualityAnalyzer: the grasp-quality analysis of the paper's §3, and the gait's start/stop.
+
+Every control period it evaluates Q_h (1), Q_o (2) and Q (3) from the hand's joint angles and the
+tactile contact points, picks the breaking finger I_b by §3's rule (a finger already gaiting
+continues), and decides whether a gait starts or ends. It reads only the hand's encoders, the
+tactile sensors and the planner's optimal Q̇: nothing about the object (DESIGN §1).
+"""
+
+import contextlib
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from drake_gait import quality
+from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
+from drake_gait.scenario import ControllerConfig
+from drake_gait.systems.tactile import contacts_in_world
+from drake_gait.systems.timing import TickTimer
+
+HOLD = 0
+"""Mode: all four fingers hold the object."""
+GAIT = 1
+"""Mode: finger I_b relocates (the other three hold)."""
+
+FIRM_CONTACT_FORCE = 0.2
+"""Default normal force (N) every fingertip must exceed before a gait may start: a "static
+contact" of §3 that can carry load, not a graze at the tactile threshold (0.05 N)."""
+
+# Slack on the min-time comparisons, so that a time reached as a sum of periods still counts.
+_TIME_TOL = 1e-9
+
+# Discrete state layout.
+_MODE, _BREAKING, _T_MODE, _Q_H, _Q_O, _Q, _FAULTS = range(7)
+_STATE_SIZE = 7
+
+
+def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
+    """p_W (4, 3) and n_W (4, 3) for an updated ``hand``: the tactile contact point and inward
+    normal of each fingertip in contact, the fingertip-sphere centre (and the tactile guess of
+    the normal) of one that is not. Without a reading there is no contact point; the sphere's
+    centre is where the fingertip is, within its radius."""
+    p_W, n_W = contacts_in_world(hand, p_TC)
+    for k in np.flatnonzero(np.asarray(in_contact) <= 0.5):
+        p_W[k] = hand.X_WT(k).translation()
+    return p_W, n_W
+
+
+class GraspQualityAnalyzer(LeafSystem):
+    """Grasp quality (eqs. (1)–(3)), the breaking finger I_b and the gait mode (§3).
+
+    Each tick (the periodic update, every ``config.period``):
+
+    - Q_h = hand_manipulability(q) over all twelve joints (1);
+    - the candidate I_b is the gaiting finger while a gait runs (§3: "that finger will continue
+      its gaits"), else ``quality.choose_breaking_finger`` of the four contact points;
+    - Q_o = 2 Area(hull(the other three contact points, proj(p_free))) (2), p_free the
+      candidate's tactile contact point, or its fingertip-sphere centre when it is not in
+      contact; Q = w1 Q_o + w2 Q_h (3).
+
+    Transitions:
+
+    - HOLD → GAIT with the candidate when gaits are enabled, all four fingertips are in
+      contact with a normal force >= ``firm_contact_force``, the hand has held for at least
+      ``config.min_hold_time``, and Q < ``config.quality_threshold`` (δ_Q).
+    - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
+      optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) or NaN (no plan), and the
+      gaiting fingertip is back in contact with at least half of ``config.gait_normal_force``.
+
+    Hysteresis is by dwell time only: every mode lasts at least its minimum time, so however Q
+    or Q̇ hover around their thresholds the mode changes at most once per
+    min(min_gait_time, min_hold_time). Dwell times rather than threshold bands, because Q̇ starts
+    each gait near zero (LP (8d) ramps q̇ up from rest by σ per tick) and would otherwise end
+    the gait it just started; and a band on Q would need a scale that differs per object.
+
+    All outputs come from the discrete state (the previous tick's result): none has direct
+    feedthrough, which breaks the analyzer → planner → analyzer loop. Before the first tick
+    the quality is NaN. A tick with a non-finite input (±inf Q̇ included; a NaN Q̇ only means
+    "no plan") keeps the previous state and counts a fault.
+
+    .. pydrake_system::
+
+        name: GraspQualityAnalyzer
+        input_ports:
+        - hand_state
+        - in_contact
+        - normal_force
+        - p_TC
+        - quality_rate
+        output_ports:
+        - breaking_finger
+        - mode
+        - quality
+        - faults
+
+    Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
+    ``p_TC`` (12) the tactile contact location per fingertip in its frame T; ``quality_rate``
+    (1) the planner's optimal Q̇ of this tick. ``breaking_finger`` (1) I_b, −1 while all four
+    hold; ``mode`` (1) HOLD (0) or GAIT (1); ``quality`` (3) [Q_h, Q_o, Q]; ``faults`` (1) the
+    number of ticks skipped for non-finite inputs.
+    """
+
+    def __init__(
+        self,
+        hand: HandModel,
+        config: ControllerConfig,
+        timer: TickTimer | None = None,
+        gaits: bool = True,
+        firm_contact_force: float = FIRM_CONTACT_FORCE,
+    ):
+        super().__init__()
+        self._hand = hand
+        self._config = config
+        self._timer = timer
+        self._gaits = gaits
+        self._firm_contact_force = firm_contact_force
+        n_q = N_FINGERS * N_JOINTS
+
+        self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * n_q)
+        self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
+        self._normal_force = self.DeclareVectorInputPort("normal_force", N_FINGERS)
+        self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
+        self._quality_rate = self.DeclareVectorInputPort("quality_rate", 1)
+
+        x0 = np.full(_STATE_SIZE, np.nan)
+        x0[[_MODE, _BREAKING, _T_MODE, _FAULTS]] = [HOLD, -1.0, 0.0, 0.0]
+        self._state_index = self.DeclareDiscreteState(BasicVector(x0))
+        # The next state is computed once per context; the update only copies it.
+        self._next_state = self.DeclareCacheEntry(
+            description="next_state",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(x0.copy()).Clone, calc=self._calc_next_state
+            ),
+            prerequisites_of_calc={self.all_sources_ticket()},
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
+
+        from_state = {self.xd_ticket()}
+        self.DeclareVectorOutputPort(
+            "breaking_finger", 1, self._calc_breaking_finger, prerequisites_of_calc=from_state
+        )
+        self.DeclareVectorOutputPort("mode", 1, self._calc_mode, prerequisites_of_calc=from_state)
+        self.DeclareVectorOutputPort(
+            "quality", 3, self._calc_quality, prerequisites_of_calc=from_state
+        )
+        self.DeclareVectorOutputPort(
+            "faults", 1, self._calc_faults, prerequisites_of_calc=from_state
+        )
+
+    def _measure(self, context):
+        return self._timer.measure(context) if self._timer else contextlib.nullcontext()
+
+    def _state(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state_index).get_value()
+
+    def _calc_next_state(self, context, value):
+        with self._measure(context):
+            x = self._state(context).copy()
+            hand_state = self._hand_state.Eval(context)
+            in_contact = self._in_contact.Eval(context)
+            f_n = self._normal_force.Eval(context)
+            p_TC = self._p_TC.Eval(context)
+            (rate,) = self._quality_rate.Eval(context)
+            n_q = N_FINGERS * N_JOINTS
+            q = hand_state[:n_q]
+            if not np.isfinite(np.concatenate((q, in_contact, f_n, p_TC))).all() or np.isinf(rate):
+                x[_FAULTS] += 1.0
+                value.set_value(x)
+                return
+
+            hand, cfg = self._hand, self._config
+            hand.update(q)
+            p_W, _ = contact_points(hand, p_TC, in_contact)
+            gaiting = x[_MODE] == GAIT
+            if gaiting:
+                k = int(x[_BREAKING])
+            else:
+                k = quality.choose_breaking_finger(
+                    q.reshape(N_FINGERS, N_JOINTS),
+                    hand.q_min.reshape(N_FINGERS, N_JOINTS),
+                    hand.q_max.reshape(N_FINGERS, N_JOINTS),
+                    p_W,
+                    cfg.w1,
+                    cfg.w2,
+                )
+            Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
+            Q_o = quality.object_grasp_quality(np.delete(p_W, k, axis=0), p_W[k])
+            Q = quality.overall_quality(Q_o, Q_h, cfg.w1, cfg.w2)
+            x[[_Q_H, _Q_O, _Q]] = Q_h, Q_o, Q
+
+            t = context.get_time()
+            dwell = t - x[_T_MODE]
+            touching = in_contact > 0.5
+            if not gaiting:
+                firm = touching & (f_n >= self._firm_contact_force)
+                if (
+                    self._gaits
+                    and firm.all()
+                    and dwell >= cfg.min_hold_time - _TIME_TOL
+                    and Q < cfg.quality_threshold
+                ):
+                    x[[_MODE, _BREAKING, _T_MODE]] = GAIT, k, t
+            else:
+                no_gain = np.isnan(rate) or rate < cfg.quality_rate_stop
+                back = touching[k] and f_n[k] >= 0.5 * cfg.gait_normal_force
+                if dwell >= cfg.min_gait_time - _TIME_TOL and no_gain and back:
+                    x[[_MODE, _BREAKING, _T_MODE]] = HOLD, -1.0, t
+            value.set_value(x)
+
+    def _update(self, context, discrete_state):
+        with self._measure(context):
+            discrete_state.set_value(self._state_index, self._next_state.Eval(context))
+
+    def _calc_breaking_finger(self, context, output):
+        output.SetAtIndex(0, self._state(context)[_BREAKING])
+
+    def _calc_mode(self, context, output):
+        output.SetAtIndex(0, self._state(context)[_MODE])
+
+    def _calc_quality(self, context, output):
+        output.SetFromVector(self._state(context)[[_Q_H, _Q_O, _Q]])
+
+    def _calc_faults(self, context, output):
+        output.SetAtIndex(0, self._state(context)[_FAULTS])
