@@ -60,9 +60,10 @@ class GraspQualityAnalyzer(LeafSystem):
 
     Transitions:
 
-    - HOLD → GAIT with the candidate when gaits are enabled, all four fingertips are in
-      contact with a normal force >= ``firm_contact_force``, the hand has held for at least
-      ``config.min_hold_time``, and Q < ``config.quality_threshold`` (δ_Q).
+    - HOLD → GAIT with the candidate when gaits are enabled (``gaits`` and ``config.gaits``;
+      either switches them off), all four fingertips are in contact with a normal force
+      >= ``firm_contact_force``, the hand has held for at least ``config.min_hold_time``, and
+      Q < ``config.quality_threshold`` (δ_Q).
     - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
       optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) or NaN (no plan), and the
       gaiting fingertip is back in contact with at least half of ``config.gait_normal_force``.
@@ -112,7 +113,7 @@ class GraspQualityAnalyzer(LeafSystem):
         self._hand = hand
         self._config = config
         self._timer = timer
-        self._gaits = gaits
+        self._gaits = gaits and config.gaits
         self._firm_contact_force = firm_contact_force
         n_q = N_FINGERS * N_JOINTS
 
@@ -209,16 +210,22 @@ class GraspQualityAnalyzer(LeafSystem):
 
     def _update(self, context, discrete_state):
         with self._measure(context):
-            discrete_state.set_value(self._state_index, self._next_state.Eval(context))
+            discrete_state.get_mutable_vector(self._state_index).SetFromVector(
+                self._next_state.Eval(context)
+            )
 
     def _calc_breaking_finger(self, context, output):
-        output.SetAtIndex(0, self._state(context)[_BREAKING])
+        with self._measure(context):
+            output.SetAtIndex(0, self._state(context)[_BREAKING])
 
     def _calc_mode(self, context, output):
-        output.SetAtIndex(0, self._state(context)[_MODE])
+        with self._measure(context):
+            output.SetAtIndex(0, self._state(context)[_MODE])
 
     def _calc_quality(self, context, output):
-        output.SetFromVector(self._state(context)[[_Q_H, _Q_O, _Q]])
+        with self._measure(context):
+            output.SetFromVector(self._state(context)[[_Q_H, _Q_O, _Q]])
 
     def _calc_faults(self, context, output):
-        output.SetAtIndex(0, self._state(context)[_FAULTS])
+        with self._measure(context):
+            output.SetAtIndex(0, self._state(context)[_FAULTS])

@@ -1,0 +1,267 @@
+"""FingerGaitPlanner: the velocity-level finger-gait planner of the paper's §4.2.
+
+LP (8) picks the gaiting finger's joint velocities q̇_des that raise the overall quality Q fastest
+while its fingertip slides along the surface (8c), and the velocity-force law (9) turns them into
+joint torques that also keep a light normal force on the surface. The surface normal comes from
+the tactile reading and the fingertip's known shape, never from the object (DESIGN §1).
+"""
+
+import contextlib
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from drake_gait import quality
+from drake_gait.gait_lp import GaitLp
+from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel, finger_slice
+from drake_gait.scenario import ControllerConfig
+from drake_gait.systems.quality_analyzer import contact_points
+from drake_gait.systems.timing import TickTimer
+
+# Discrete state layout: [qdot_des_prev (3), finger, n_W (3), lp_failures].
+_QDOT = slice(0, 3)
+_FINGER = 3
+_NORMAL = slice(4, 7)
+_FAILURES = 7
+_STATE_SIZE = 8
+
+
+class PlannerTick(NamedTuple):
+    """One tick's result of the planner (the cached computation behind its outputs)."""
+
+    tau: np.ndarray
+    """(12,) joint torques, zero outside the gaiting finger's three joints."""
+    qdot_des: np.ndarray
+    """(3,) the command of LP (8) (or the ramp towards rest after a failure), rad/s."""
+    quality_rate: float
+    """g . qdot_des, the predicted Q̇ of eq. (7); NaN when no finger gaits."""
+    finger: int
+    """The gaiting finger I_b, −1 when idle."""
+    n_W: np.ndarray
+    """(3,) the contact normal used, into the object, world frame (zeros when idle)."""
+    failed: bool
+    """The LP (8) failed (or an input was not finite) this tick."""
+
+
+def _idle_tick() -> PlannerTick:
+    return PlannerTick(np.zeros(N_FINGERS * N_JOINTS), np.zeros(3), np.nan, -1, np.zeros(3), False)
+
+
+class FingerGaitPlanner(LeafSystem):
+    """LP (8) and the velocity-force law (9) for the breaking finger I_b.
+
+    For I_b >= 0, each evaluation (cached per context):
+
+    - J = J(q_Ib), the translational Jacobian of the fingertip point at the tactile contact
+      location (the sphere's centre when the fingertip is not in contact);
+    - g from eq. (7) (``quality.quality_rate_gradient``) with the other three tactile contact
+      points as the static ones and p_free the fingertip's contact point (sphere centre when
+      not in contact), as in ``GraspQualityAnalyzer``;
+    - n_Ib: the tactile normal when in contact, else the last one known for this finger, else
+      (a finger that starts a gait out of contact) the unit vector from the fingertip centre
+      towards the centroid of the other three contact points — inferred from the hand alone;
+    - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
+      q̇_prev is the previous tick's command of the *same* finger (zeros after I_b changed).
+      On failure the finger does not keep its last velocity: q̇_des moves from q̇_prev
+      towards zero by σ per tick, and the failure is counted;
+    - eq. (9) plus gravity compensation:
+      τ_Ib = K_v∘(q̇_des − q̇_act) + K_f∘(Jᵀ n_Ib)(f_des − f_act) + N_Ib(q),
+      f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force. The
+      paper's (9) has no gravity term, but its §5 torque τ = J_hᵀ f* + N(q) has, and (9)
+      replaces that torque for finger I_b; without N_Ib the finger would sag by N/K_v.
+
+    With I_b < 0 (all four hold) τ = 0, q̇_des = 0 and Q̇ = NaN. A non-finite input while
+    gaiting counts as a failure: τ = 0, q̇_des ramps towards zero, Q̇ = NaN.
+
+    The periodic update (every ``config.period``) stores q̇_des, I_b, n_Ib and the failure
+    count; the outputs are computed from the inputs and that memory, so they serve the plant
+    at every step between two ticks without moving q̇_prev more than once per tick.
+
+    .. pydrake_system::
+
+        name: FingerGaitPlanner
+        input_ports:
+        - hand_state
+        - in_contact
+        - normal_force
+        - p_TC
+        - breaking_finger
+        output_ports:
+        - tau
+        - qdot_des
+        - quality_rate
+        - lp_failures
+
+    Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
+    ``p_TC`` (12) the tactile contact locations in the fingertip frames; ``breaking_finger``
+    (1) I_b from the analyzer, −1 when none. ``tau`` (12) N·m; ``qdot_des`` (3) rad/s;
+    ``quality_rate`` (1) g·q̇_des; ``lp_failures`` (1) failed ticks so far.
+    """
+
+    def __init__(self, hand: HandModel, config: ControllerConfig, timer: TickTimer | None = None):
+        super().__init__()
+        self._hand = hand
+        self._config = config
+        self._timer = timer
+        self._Kv = np.broadcast_to(np.asarray(config.Kv, dtype=float), (N_JOINTS,))
+        self._Kf = np.broadcast_to(np.asarray(config.Kf, dtype=float), (N_JOINTS,))
+        self._lp = GaitLp()
+        n_q = N_FINGERS * N_JOINTS
+
+        self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * n_q)
+        self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
+        self._normal_force = self.DeclareVectorInputPort("normal_force", N_FINGERS)
+        self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
+        self._breaking_finger = self.DeclareVectorInputPort("breaking_finger", 1)
+
+        x0 = np.zeros(_STATE_SIZE)
+        x0[_FINGER] = -1.0
+        self._state_index = self.DeclareDiscreteState(BasicVector(x0))
+        self._tick = self.DeclareCacheEntry(
+            description="planner_tick",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(_idle_tick()).Clone, calc=self._calc_tick
+            ),
+            prerequisites_of_calc={self.all_sources_ticket()},
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
+
+        from_tick = {self._tick.ticket()}
+        self.DeclareVectorOutputPort("tau", n_q, self._calc_tau, prerequisites_of_calc=from_tick)
+        self.DeclareVectorOutputPort(
+            "qdot_des", 3, self._calc_qdot_des, prerequisites_of_calc=from_tick
+        )
+        self.DeclareVectorOutputPort(
+            "quality_rate", 1, self._calc_quality_rate, prerequisites_of_calc=from_tick
+        )
+        self.DeclareVectorOutputPort(
+            "lp_failures", 1, self._calc_lp_failures, prerequisites_of_calc={self.xd_ticket()}
+        )
+
+    def set_memory(self, context, qdot_prev=None, finger=None, n_W=None, lp_failures=None):
+        """Overwrites parts of the planner's memory in ``context`` (tests, benchmarks)."""
+        x = self._state(context).copy()
+        if qdot_prev is not None:
+            x[_QDOT] = qdot_prev
+        if finger is not None:
+            x[_FINGER] = finger
+        if n_W is not None:
+            x[_NORMAL] = n_W
+        if lp_failures is not None:
+            x[_FAILURES] = lp_failures
+        context.SetDiscreteState(self._state_index, x)
+
+    def memory(self, context) -> dict:
+        """The stored q̇_prev, finger, n_W and failure count, by name."""
+        x = self._state(context)
+        return {
+            "qdot_prev": x[_QDOT].copy(),
+            "finger": int(x[_FINGER]),
+            "n_W": x[_NORMAL].copy(),
+            "lp_failures": int(x[_FAILURES]),
+        }
+
+    def _measure(self, context):
+        return self._timer.measure(context) if self._timer else contextlib.nullcontext()
+
+    def _state(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state_index).get_value()
+
+    def _calc_tick(self, context, value):
+        with self._measure(context):
+            value.set_value(self._plan(context))
+
+    def _plan(self, context) -> PlannerTick:
+        (b,) = self._breaking_finger.Eval(context)
+        if not (np.isfinite(b) and 0 <= round(b) < N_FINGERS):
+            return _idle_tick()
+        k = int(round(b))
+        x = self._state(context)
+        same_finger = int(x[_FINGER]) == k
+        qdot_prev = x[_QDOT] if same_finger else np.zeros(3)
+        n_prev = x[_NORMAL] if same_finger else np.zeros(3)
+        cfg = self._config
+
+        hand_state = self._hand_state.Eval(context)
+        in_contact = self._in_contact.Eval(context)
+        f_n = self._normal_force.Eval(context)
+        p_TC = self._p_TC.Eval(context)
+        if not np.isfinite(np.concatenate((hand_state, in_contact, f_n, p_TC))).all():
+            return PlannerTick(
+                np.zeros(N_FINGERS * N_JOINTS), self._ramp(qdot_prev), np.nan, k, n_prev, True
+            )
+
+        n_q = N_FINGERS * N_JOINTS
+        q, v = hand_state[:n_q], hand_state[n_q:]
+        s = finger_slice(k)
+        hand = self._hand
+        hand.update(q)
+        p_W, n_W = contact_points(hand, p_TC, in_contact)
+        touching = in_contact[k] > 0.5
+        p_TQ = p_TC[3 * k : 3 * k + 3] if touching else np.zeros(3)
+        J = hand.jacobian(k, p_TQ)
+        p_static = np.delete(p_W, k, axis=0)
+        q_min, q_max = hand.q_min[s], hand.q_max[s]
+        g = quality.quality_rate_gradient(
+            p_static,
+            p_W[k],
+            J,
+            q[s],
+            q_min,
+            q_max,
+            quality.default_q_thres(q_min, q_max),
+            cfg.w1,
+            cfg.w2,
+        )
+        if touching:
+            n = n_W[k]
+        elif np.linalg.norm(n_prev) > 0.0:
+            n = n_prev
+        else:
+            toward = p_static.mean(axis=0) - p_W[k]
+            n = toward / max(np.linalg.norm(toward), 1e-12)
+        a = J.T @ n
+
+        sol = self._lp.solve(g, a, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
+        qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
+
+        tau = np.zeros(n_q)
+        tau[s] = (
+            self._Kv * (qdot_des - v[s])
+            + self._Kf * a * (cfg.gait_normal_force - f_n[k])
+            + hand.gravity_compensation()[s]
+        )
+        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, n, not sol.success)
+
+    def _ramp(self, qdot_prev):
+        """One tick of (8d)'s rate limit from qdot_prev towards rest."""
+        sigma = self._config.sigma
+        return qdot_prev - np.clip(qdot_prev, -sigma, sigma)
+
+    def _update(self, context, discrete_state):
+        with self._measure(context):
+            tick = self._tick.Eval(context)
+            x = self._state(context).copy()
+            x[_QDOT] = tick.qdot_des
+            x[_FINGER] = tick.finger
+            x[_NORMAL] = tick.n_W
+            x[_FAILURES] += float(tick.failed)
+            discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
+
+    def _calc_tau(self, context, output):
+        with self._measure(context):
+            output.SetFromVector(self._tick.Eval(context).tau)
+
+    def _calc_qdot_des(self, context, output):
+        with self._measure(context):
+            output.SetFromVector(self._tick.Eval(context).qdot_des)
+
+    def _calc_quality_rate(self, context, output):
+        with self._measure(context):
+            output.SetAtIndex(0, self._tick.Eval(context).quality_rate)
+
+    def _calc_lp_failures(self, context, output):
+        with self._measure(context):
+            output.SetAtIndex(0, self._state(context)[_FAILURES])

@@ -1,0 +1,298 @@
+"""ManipulationController: the paper's §5 — impedance (11) → force QP (12) → τ = J_hᵀ f* + N(q).
+
+A thin LeafSystem over the pure modules :mod:`drake_gait.impedance` and
+:mod:`drake_gait.force_qp`. It sees only what DESIGN §1 allows the controller: joint encoders,
+the tactile readings, the tracker's object pose and twist, the desired motion and the scenario's
+``controller:`` section (including the object mass it *believes*). Kinematics and gravity come
+from the controller's own hand-only :class:`~drake_gait.hand.HandModel`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
+
+from drake_gait.force_qp import ContactForceQp
+from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel, finger_slice
+from drake_gait.impedance import (
+    ImpedanceGains,
+    impedance_wrench,
+    integrate_error,
+    pose_error,
+    velocity_error,
+)
+from drake_gait.scenario import ControllerConfig
+from drake_gait.systems.tactile import contacts_in_world
+from drake_gait.systems.timing import TickTimer
+
+N_Q = N_FINGERS * N_JOINTS
+
+
+@dataclass
+class _Tick:
+    """Everything one control tick computes: the outputs and the next discrete state."""
+
+    tau: np.ndarray  # (12,) joint torques
+    F_des: np.ndarray  # (6,) paper order, W
+    f: np.ndarray  # (4, 3) f*, on the object, W
+    integral: np.ndarray  # (6,) ∫e dt after this tick
+    last_normal: np.ndarray  # (4, 3) the last inward normal each fingertip sensed (0: none)
+    fault: bool  # no new force solution this tick
+
+    @classmethod
+    def empty(cls) -> _Tick:
+        return cls(
+            np.zeros(N_Q),
+            np.zeros(6),
+            np.zeros((N_FINGERS, 3)),
+            np.zeros(6),
+            np.zeros((N_FINGERS, 3)),
+            False,
+        )
+
+
+def _all_finite(*arrays) -> bool:
+    # One isfinite over the lot: a per-array np.all costs ~5 µs each.
+    return bool(np.isfinite(np.concatenate([np.ravel(a) for a in arrays])).all())
+
+
+class ManipulationController(LeafSystem):
+    """Joint torques that make the object follow the desired motion (the paper's §5).
+
+    Every tick (``config.period``):
+
+    1. Impedance with the integral term, eq. (11) with ``M^d = M_o`` and (12b):
+       ``F_des = [m a_des; 0] + [0, 0, m g, 0, 0, 0] - B ė - K e - I ∫e``, with ``e`` the tracked
+       pose's error (:func:`~drake_gait.impedance.pose_error`), ``m = object_mass`` (what the
+       controller believes) and ``g`` the hand model's gravity. ``∫e`` is advanced by
+       ``e · period`` and clamped (:func:`~drake_gait.impedance.integrate_error`).
+    2. The force QP (12) over the contacts the tactile sensors infer
+       (:func:`~drake_gait.systems.tactile.contacts_in_world`), with μ = ``config.friction``,
+       ``config.pyramid_edges``, ``config.alpha``, the squeeze margin
+       ``config.min_normal_force`` and the previous tick's f* as f_prev. A finger takes part
+       when it is in contact and is not the breaking finger I_b.
+    3. ``τ_k = J_k(q, p_TC_k)ᵀ f*_k + N_k(q)`` for each finger in the QP. The breaking finger
+       gets τ = 0 (the gait planner commands it, through the TorqueCommandMux). A holding
+       finger out of contact pushes with ``config.gait_normal_force`` along the last inward
+       normal it sensed (towards the tracked object origin if it never touched) plus its
+       gravity torque, so that it closes on the object again.
+
+    Outputs are computed once per context (one cache entry) from the inputs and the discrete
+    state; the periodic update, at ``config.period`` with offset 0, evaluates that same entry
+    and stores ``∫e``, f*, the last normals, τ, F_des and the failure count. A tick whose QP
+    fails or whose inputs are not finite keeps the previous forces (f = f_prev, ``∫e`` held)
+    and counts a failure; if the hand's own inputs are not finite it holds the previous τ.
+
+    .. pydrake_system::
+
+        name: ManipulationController
+        input_ports:
+        - hand_state
+        - in_contact
+        - p_TC
+        - breaking_finger
+        - X_WO
+        - V_WO
+        - X_WOd
+        - V_WOd
+        - A_WOd
+        output_ports:
+        - tau
+        - F_des
+        - f
+        - qp_failures
+    """
+
+    def __init__(
+        self,
+        hand: HandModel,
+        config: ControllerConfig,
+        object_mass: float,
+        timer: TickTimer | None = None,
+    ):
+        super().__init__()
+        if not (np.isfinite(object_mass) and object_mass > 0):
+            raise ValueError(f"object_mass must be a positive number, got {object_mass}")
+        self._hand = hand
+        self._config = config
+        self._mass = float(object_mass)
+        self._period = float(config.period)
+        self._gains = ImpedanceGains.from_config(config)
+        self._gravity = -float(hand.plant.gravity_field().gravity_vector()[2])
+        # The QP's coefficients are per-solve scratch; f_prev lives in the discrete state.
+        self._qp = ContactForceQp(N_FINGERS, config.pyramid_edges, config.alpha)
+        self._timer = timer
+
+        self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * N_Q)
+        self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
+        self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
+        self._breaking = self.DeclareVectorInputPort("breaking_finger", 1)
+        self._X_WO = self.DeclareAbstractInputPort("X_WO", AbstractValue.Make(RigidTransform()))
+        self._V_WO = self.DeclareAbstractInputPort("V_WO", AbstractValue.Make(SpatialVelocity()))
+        self._X_WOd = self.DeclareAbstractInputPort("X_WOd", AbstractValue.Make(RigidTransform()))
+        self._V_WOd = self.DeclareAbstractInputPort("V_WOd", AbstractValue.Make(SpatialVelocity()))
+        self._A_WOd = self.DeclareAbstractInputPort(
+            "A_WOd", AbstractValue.Make(SpatialAcceleration())
+        )
+
+        self._integral = self.DeclareDiscreteState(6)
+        self._f_prev = self.DeclareDiscreteState(3 * N_FINGERS)
+        self._failures = self.DeclareDiscreteState(1)
+        self._last_normal = self.DeclareDiscreteState(3 * N_FINGERS)
+        self._tau_prev = self.DeclareDiscreteState(N_Q)
+        self._F_des_prev = self.DeclareDiscreteState(6)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+
+        self._tick = self.DeclareCacheEntry(
+            description="tick",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(_Tick.empty()).Clone, calc=self._calc_tick
+            ),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.xd_ticket()},
+        )
+        self.DeclareVectorOutputPort("tau", N_Q, self._calc_tau)
+        self.DeclareVectorOutputPort("F_des", 6, self._calc_F_des)
+        self.DeclareVectorOutputPort("f", 3 * N_FINGERS, self._calc_f)
+        self.DeclareVectorOutputPort(
+            "qp_failures", 1, self._calc_failures, prerequisites_of_calc={self.xd_ticket()}
+        )
+
+    def _measure(self, context):
+        return self._timer.measure(context) if self._timer else contextlib.nullcontext()
+
+    def _state(self, context, group: int) -> np.ndarray:
+        return context.get_discrete_state(group).value()
+
+    def _calc_tick(self, context, value):
+        with self._measure(context):
+            value.set_value(self._compute(context))
+
+    def _compute(self, context) -> _Tick:
+        integral = self._state(context, self._integral)
+        f_prev = self._state(context, self._f_prev).reshape(N_FINGERS, 3)
+        last_normal = self._state(context, self._last_normal).reshape(N_FINGERS, 3)
+        F_des_prev = self._state(context, self._F_des_prev)
+
+        x = self._hand_state.Eval(context)
+        contact_reading = self._in_contact.Eval(context)
+        p_TC = self._p_TC.Eval(context).reshape(N_FINGERS, 3)
+        breaking = self._breaking.Eval(context)[0]
+        if not _all_finite(x, contact_reading, p_TC, breaking):
+            # Without trustworthy encoders or tactile readings no new torque can be computed.
+            return _Tick(
+                self._state(context, self._tau_prev).copy(),
+                F_des_prev.copy(),
+                f_prev.copy(),
+                integral.copy(),
+                last_normal.copy(),
+                True,
+            )
+        I_b = int(round(breaking))
+        holding = np.arange(N_FINGERS) != I_b
+        in_contact = contact_reading > 0.5
+        active = in_contact & holding
+
+        hand = self._hand
+        hand.update(x[:N_Q])
+        p_WC, n_W = contacts_in_world(hand, p_TC)
+
+        X_WO = self._X_WO.Eval(context)
+        V_WO = self._V_WO.Eval(context)
+        X_WOd = self._X_WOd.Eval(context)
+        V_WOd = self._V_WOd.Eval(context)
+        A_WOd = self._A_WOd.Eval(context)
+        a_WOd = A_WOd.translational()
+        object_ok = _all_finite(
+            X_WO.GetAsMatrix34(),
+            V_WO.get_coeffs(),
+            X_WOd.GetAsMatrix34(),
+            V_WOd.get_coeffs(),
+            a_WOd,
+        )
+        if object_ok:
+            e = pose_error(X_WO, X_WOd)
+            e_dot = velocity_error(V_WO, V_WOd)
+            integral_new = integrate_error(integral, e, self._period, self._gains)
+            F_des = impedance_wrench(
+                e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
+            )
+            c = self._config
+            solution = self._qp.solve(
+                F_des,
+                p_WC,
+                n_W,
+                X_WO.translation(),
+                c.friction,
+                active,
+                f_min=c.min_normal_force,
+                f_prev=f_prev,
+            )
+            f, fault = solution.f, not solution.success
+        else:
+            integral_new, F_des, f, fault = integral.copy(), F_des_prev.copy(), f_prev.copy(), True
+
+        # Where a holding finger that lost its contact should push to close again.
+        p_WO = X_WO.translation() if object_ok else None
+        last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
+        tau = np.zeros(N_Q)
+        N = hand.gravity_compensation()
+        for k in range(N_FINGERS):
+            if not holding[k]:
+                continue  # the breaking finger: the planner's torque replaces this one
+            s = finger_slice(k)
+            if active[k]:
+                tau[s] = hand.jacobian(k, p_TC[k]).T @ f[k] + N[s]
+                continue
+            n = self._closing_direction(k, last_normal[k], p_WO)
+            if n is None:
+                tau[s] = N[s]
+                continue
+            R_WT = hand.X_WT(k).rotation()
+            p_TQ = FINGERTIP_RADIUS * (R_WT.inverse() @ n)  # the sphere's point facing n
+            tau[s] = hand.jacobian(k, p_TQ).T @ (self._config.gait_normal_force * n) + N[s]
+        return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault)
+
+    def _closing_direction(self, k: int, last_normal: np.ndarray, p_WO) -> np.ndarray | None:
+        norm = np.linalg.norm(last_normal)
+        if norm > 1e-9:
+            return last_normal / norm
+        if p_WO is None:
+            return None
+        d = p_WO - self._hand.X_WT(k).translation()
+        norm = np.linalg.norm(d)
+        return d / norm if norm > 1e-9 else None
+
+    def _update(self, context, discrete_state):
+        with self._measure(context):
+            tick: _Tick = self._tick.Eval(context)
+            discrete_state.get_mutable_vector(self._integral).SetFromVector(tick.integral)
+            discrete_state.get_mutable_vector(self._f_prev).SetFromVector(tick.f.reshape(-1))
+            failures = self._state(context, self._failures)[0] + (1.0 if tick.fault else 0.0)
+            discrete_state.get_mutable_vector(self._failures).SetFromVector([failures])
+            discrete_state.get_mutable_vector(self._last_normal).SetFromVector(
+                tick.last_normal.reshape(-1)
+            )
+            discrete_state.get_mutable_vector(self._tau_prev).SetFromVector(tick.tau)
+            discrete_state.get_mutable_vector(self._F_des_prev).SetFromVector(tick.F_des)
+        return EventStatus.Succeeded()
+
+    def _calc_tau(self, context, output):
+        with self._measure(context):
+            output.SetFromVector(self._tick.Eval(context).tau)
+
+    def _calc_F_des(self, context, output):
+        with self._measure(context):
+            output.SetFromVector(self._tick.Eval(context).F_des)
+
+    def _calc_f(self, context, output):
+        with self._measure(context):
+            output.SetFromVector(self._tick.Eval(context).f.reshape(-1))
+
+    def _calc_failures(self, context, output):
+        output.SetFromVector(self._state(context, self._failures))

@@ -1,0 +1,209 @@
+"""The joint torque loop of the paper's §2: commanded torques → PID → motors → torque sensors.
+
+The paper closes a PID loop on the joint torque "at a higher frequency" than the 500 Hz
+planner and manipulation controller. Here it runs at the plant's step (1 kHz), so it must cost
+next to nothing: the PID and the motor lag are Drake's C++ ``LinearSystem`` primitives (no
+Python runs per step), and only the optional torque-sensor noise is a (tiny) Python system.
+
+``ActuatorModel`` and ``TorquePid`` are functions that build and return named Drake Diagrams
+(named like classes because that is how a caller uses them: ``builder.AddSystem(TorquePid(...))``
+then ``GetInputPort("tau_cmd")``); composing C++ primitives in a Diagram is what keeps them off
+the Python per-step path, which a LeafSystem subclass could not do. ``TorqueCommandMux`` is a
+LeafSystem: it runs at the control period, where a Python callback costs nothing that matters.
+"""
+
+import contextlib
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import Adder, LinearSystem, Multiplexer
+
+from drake_gait.hand import N_FINGERS, N_JOINTS, finger_slice
+from drake_gait.systems.timing import TickTimer
+
+N_Q = N_FINGERS * N_JOINTS
+
+
+def first_order_lag_pole(time_constant: float, time_step: float) -> float:
+    """``a = exp(-h / T)``: the exact zero-order-hold discretisation of ``T τ̇ + τ = u`` is
+    ``τ[k+1] = a τ[k] + (1 - a) u[k]``, so a unit step reaches ``1 - a^k`` after k steps."""
+    if not time_step > 0:
+        raise ValueError(f"time_step must be > 0, got {time_step}")
+    if not time_constant >= 0:
+        raise ValueError(f"time_constant must be >= 0, got {time_constant}")
+    return float(np.exp(-time_step / time_constant)) if time_constant > 0 else 0.0
+
+
+class _GaussianNoise(LeafSystem):
+    """A fresh N(0, σ²) sample per period in its discrete state, output through a state port.
+
+    Numpy-seeded (Drake's RandomSource seeds per instance from a global counter, which pydrake
+    cannot fix), so a run is reproducible from the scenario's seed. The output is the state
+    itself (no Python on the output path); only the periodic draw runs in Python.
+    """
+
+    def __init__(self, n: int, sigma: float, period: float, seed: int):
+        super().__init__()
+        self._sigma = float(sigma)
+        self._n = int(n)
+        self._rng = np.random.default_rng(seed)
+        state = self.DeclareDiscreteState(self._n)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._draw)
+        self.DeclareInitializationDiscreteUpdateEvent(self._draw)
+        self.DeclareStateOutputPort("noise", state)
+
+    def _draw(self, context, discrete_state):
+        discrete_state.get_mutable_vector(0).SetFromVector(
+            self._rng.normal(0.0, self._sigma, self._n)
+        )
+        return EventStatus.Succeeded()
+
+
+def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a class
+    n: int = N_Q,
+    time_constant: float = 0.005,
+    time_step: float = 0.001,
+    torque_sensor_noise: float = 0.0,
+    seed: int = 0,
+) -> Diagram:
+    """The hand's motors and their torque sensors (sim side): a Diagram named "ActuatorModel".
+
+    ``tau`` is the torque the motors produce, a first-order lag of the command ``u`` with time
+    constant ``time_constant`` (the scenario's ``actuator.time_constant``), discretised exactly
+    (zero-order hold) at ``time_step``: ``tau[k+1] = a tau[k] + (1 - a) u[k]``,
+    ``a = exp(-time_step / time_constant)``, with ``tau = 0`` initially. It has no direct
+    feedthrough, so it closes a loop with the PID without an algebraic loop.
+    ``tau_measured`` is ``tau`` plus, if ``torque_sensor_noise`` > 0, Gaussian noise of that
+    standard deviation (N·m), drawn afresh every step from a numpy Generator seeded by ``seed``.
+
+    .. pydrake_system::
+
+        name: ActuatorModel
+        input_ports:
+        - u
+        output_ports:
+        - tau
+        - tau_measured
+    """
+    if not torque_sensor_noise >= 0:
+        raise ValueError(f"torque_sensor_noise must be >= 0, got {torque_sensor_noise}")
+    a = first_order_lag_pole(time_constant, time_step)
+    eye = np.eye(n)
+    builder = DiagramBuilder()
+    lag = builder.AddNamedSystem(
+        "motor_lag",
+        LinearSystem(
+            A=a * eye, B=(1.0 - a) * eye, C=eye, D=np.zeros((n, n)), time_period=time_step
+        ),
+    )
+    builder.ExportInput(lag.get_input_port(), "u")
+    builder.ExportOutput(lag.get_output_port(), "tau")
+    if torque_sensor_noise > 0:
+        noise = builder.AddNamedSystem(
+            "torque_sensor_noise", _GaussianNoise(n, torque_sensor_noise, time_step, seed)
+        )
+        sensor = builder.AddNamedSystem("torque_sensor", Adder(2, n))
+        builder.Connect(lag.get_output_port(), sensor.get_input_port(0))
+        builder.Connect(noise.get_output_port(), sensor.get_input_port(1))
+        builder.ExportOutput(sensor.get_output_port(), "tau_measured")
+    else:
+        builder.ExportOutput(lag.get_output_port(), "tau_measured")
+    diagram = builder.Build()
+    diagram.set_name("ActuatorModel")
+    return diagram
+
+
+def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
+    n: int = N_Q,
+    kp: float = 1.0,
+    ki: float = 50.0,
+    kd: float = 0.0,
+    time_step: float = 0.001,
+) -> Diagram:
+    """The joint torque tracking loop of §2: a discrete PID at ``time_step``, a Diagram named
+    "TorquePid" (one C++ LinearSystem behind a Multiplexer).
+
+    ``u = tau_cmd + kp e + ki Σ e h + kd (e - e_prev) / h`` with ``e = tau_cmd - tau_measured``:
+    the command is fed forward (with a perfect motor the loop has nothing to do), and the
+    integral removes the steady-state error the motor lag and any disturbance torque leave.
+    The integral sums the errors of the previous steps (forward Euler) and ``e_prev`` starts at
+    0, so a nonzero ``kd`` kicks on the first step (the default ``kd`` is 0). Gains are the
+    scenario's ``controller.torque_kp/ki/kd`` (dimensionless, 1/s, s).
+
+    .. pydrake_system::
+
+        name: TorquePid
+        input_ports:
+        - tau_cmd
+        - tau_measured
+        output_ports:
+        - u
+    """
+    if not time_step > 0:
+        raise ValueError(f"time_step must be > 0, got {time_step}")
+    h = float(time_step)
+    eye, zero = np.eye(n), np.zeros((n, n))
+    # State x = [Σ e h, e_prev], input w = [tau_cmd, tau_measured], e = [I, -I] w.
+    A = np.block([[eye, zero], [zero, zero]])
+    B = np.block([[h * eye, -h * eye], [eye, -eye]])
+    C = np.hstack([ki * eye, -(kd / h) * eye])
+    gain = kp + kd / h
+    D = np.hstack([(1.0 + gain) * eye, -gain * eye])
+    builder = DiagramBuilder()
+    inputs = builder.AddNamedSystem("pid_inputs", Multiplexer([n, n]))
+    pid = builder.AddNamedSystem("pid", LinearSystem(A=A, B=B, C=C, D=D, time_period=h))
+    builder.Connect(inputs.get_output_port(), pid.get_input_port())
+    builder.ExportInput(inputs.get_input_port(0), "tau_cmd")
+    builder.ExportInput(inputs.get_input_port(1), "tau_measured")
+    builder.ExportOutput(pid.get_output_port(), "u")
+    diagram = builder.Build()
+    diagram.set_name("TorquePid")
+    return diagram
+
+
+class TorqueCommandMux(LeafSystem):
+    """τ_cmd of the paper's Fig. 1: the gait planner's torques for the breaking finger I_b and
+    the manipulation controller's for the others (all of them when I_b = −1).
+
+    The command is sampled every ``period`` (offset 0) into the discrete state and held: the
+    output is the state. This update is the one place that pulls the whole controller chain
+    (analyzer, planner, manipulation controller) each tick, so with a ``timer`` it is also
+    where a tick's cost is measured.
+
+    .. pydrake_system::
+
+        name: TorqueCommandMux
+        input_ports:
+        - breaking_finger
+        - planner_tau
+        - manipulation_tau
+        output_ports:
+        - tau_cmd
+    """
+
+    def __init__(self, period: float, timer: TickTimer | None = None):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"period must be > 0, got {period}")
+        self._timer = timer
+        self._breaking = self.DeclareVectorInputPort("breaking_finger", 1)
+        self._planner = self.DeclareVectorInputPort("planner_tau", N_Q)
+        self._manipulation = self.DeclareVectorInputPort("manipulation_tau", N_Q)
+        state = self.DeclareDiscreteState(N_Q)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
+        self.DeclareStateOutputPort("tau_cmd", state)
+
+    def _measure(self, context):
+        return self._timer.measure(context) if self._timer else contextlib.nullcontext()
+
+    def _sample(self, context, discrete_state):
+        with self._measure(context):
+            tau = np.array(self._manipulation.Eval(context))
+            breaking = self._breaking.Eval(context)[0]
+            # A non-finite I_b (no analyzer output yet) means all fingers hold.
+            I_b = int(round(breaking)) if np.isfinite(breaking) else -1
+            if 0 <= I_b < N_FINGERS:
+                s = finger_slice(I_b)
+                tau[s] = self._planner.Eval(context)[s]
+            discrete_state.get_mutable_vector(0).SetFromVector(tau)
+        return EventStatus.Succeeded()

@@ -1,0 +1,204 @@
+"""FingerGaitPlanner with FixValue on every input, stepped through its periodic update."""
+
+import numpy as np
+import pytest
+
+from drake_gait import quality
+from drake_gait.bench import BENCH_POSTURE, tactile_toward_axis
+from drake_gait.hand import HandModel, finger_slice
+from drake_gait.scenario import ControllerConfig
+from drake_gait.systems.gait_planner import FingerGaitPlanner
+from drake_gait.systems.tactile import contact_in_world
+
+TOL = 1e-9
+F_ACT = 0.3  # the gaiting fingertip's normal force: below f_des = 0.5 N
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return HandModel()
+
+
+@pytest.fixture(scope="module")
+def p_TC(hand):
+    return tactile_toward_axis(hand, BENCH_POSTURE)
+
+
+def _make(hand, p_TC, breaking_finger=0, v=None, **config):
+    """The planner and its context, finger ``breaking_finger`` gaiting on the cylinder."""
+    cfg = ControllerConfig(**config)
+    dut = FingerGaitPlanner(hand, cfg)
+    context = dut.CreateDefaultContext()
+    v = np.zeros(12) if v is None else v
+    f_n = np.full(4, 1.5)
+    f_n[max(breaking_finger, 0)] = F_ACT
+    _set(
+        dut,
+        context,
+        hand_state=np.concatenate([BENCH_POSTURE, v]),
+        in_contact=np.ones(4),
+        normal_force=f_n,
+        p_TC=p_TC,
+        breaking_finger=breaking_finger,
+    )
+    return dut, context, cfg
+
+
+def _set(dut, context, **inputs):
+    for name, value in inputs.items():
+        dut.GetInputPort(name).FixValue(context, np.atleast_1d(np.asarray(value, dtype=float)))
+
+
+def _tick(dut, context, period):
+    context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+    context.SetTime(context.get_time() + period)
+
+
+def _out(dut, context, name):
+    value = dut.GetOutputPort(name).Eval(context).copy()
+    return value[0] if len(value) == 1 else value
+
+
+def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None):
+    """J, n, g of finger k, computed here from the pure modules."""
+    hand.update(q)
+    s = finger_slice(k)
+    p_W = []
+    for j in range(4):
+        p, n = contact_in_world(hand.X_WT(j), p_TC[3 * j : 3 * j + 3])
+        p_W.append(p if (in_contact or j != k) else hand.X_WT(j).translation())
+        if j == k and in_contact:
+            n_W = n
+    p_W = np.array(p_W)
+    J = hand.jacobian(k, p_TC[3 * k : 3 * k + 3] if in_contact else np.zeros(3))
+    g = quality.quality_rate_gradient(
+        np.delete(p_W, k, axis=0),
+        p_W[k],
+        J,
+        q[s],
+        hand.q_min[s],
+        hand.q_max[s],
+        quality.default_q_thres(hand.q_min[s], hand.q_max[s]),
+        cfg.w1,
+        cfg.w2,
+    )
+    return J, n_W, g
+
+
+def test_idle_gives_zero_torque_and_nan_rate(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, breaking_finger=-1)
+    np.testing.assert_array_equal(_out(dut, context, "tau"), np.zeros(12))
+    np.testing.assert_array_equal(_out(dut, context, "qdot_des"), np.zeros(3))
+    assert np.isnan(_out(dut, context, "quality_rate"))
+    _tick(dut, context, cfg.period)
+    assert dut.memory(context)["finger"] == -1 and _out(dut, context, "lp_failures") == 0
+
+
+def test_torque_is_the_velocity_force_law_with_gravity(hand, p_TC):
+    v = np.linspace(-0.02, 0.03, 12)
+    dut, context, cfg = _make(hand, p_TC, breaking_finger=1, v=v)
+    for _ in range(5):  # away from rest, so that K_v acts on a nonzero q̇_des
+        _tick(dut, context, cfg.period)
+    qdot_des = _out(dut, context, "qdot_des")
+    tau = _out(dut, context, "tau")
+
+    J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 1, cfg)
+    s = finger_slice(1)
+    expected = (
+        np.multiply(cfg.Kv, qdot_des - v[s])
+        + np.multiply(cfg.Kf, J.T @ n) * (cfg.gait_normal_force - F_ACT)
+        + hand.gravity_compensation()[s]
+    )
+    np.testing.assert_allclose(tau[s], expected, rtol=1e-12, atol=1e-15)
+    assert not np.delete(tau, np.arange(12)[s]).any()
+    assert np.abs(qdot_des).max() > cfg.sigma  # the ticks moved it
+
+
+def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC):
+    # A small (8b) bound, so that both the box and the rate limit bind within a few ticks.
+    dut, context, cfg = _make(hand, p_TC, qdot_max=0.007)
+    rng = np.random.default_rng(1)
+    reached_bound = False
+    for _ in range(12):
+        q = BENCH_POSTURE + rng.normal(0.0, 1e-3, 12)
+        _set(dut, context, hand_state=np.concatenate([q, np.zeros(12)]))
+        qdot_prev = dut.memory(context)["qdot_prev"]
+        qdot_des = _out(dut, context, "qdot_des")
+        J, n, _ = _finger_terms(hand, q, p_TC, 0, cfg)
+        a = J.T @ n
+        assert np.abs(qdot_des).max() <= cfg.qdot_max + TOL  # (8b)
+        assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)  # (8c)
+        assert np.abs(qdot_des - qdot_prev).max() <= cfg.sigma + TOL  # (8d)
+        reached_bound |= np.abs(qdot_des).max() >= cfg.qdot_max - TOL
+        _tick(dut, context, cfg.period)
+        np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
+    assert reached_bound and _out(dut, context, "lp_failures") == 0
+
+
+def test_quality_rate_is_g_dot_qdot_des_and_positive(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC)
+    for _ in range(3):
+        _tick(dut, context, cfg.period)
+    _, _, g = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
+    assert np.linalg.norm(g) > 0.0
+    rate = _out(dut, context, "quality_rate")
+    assert rate == pytest.approx(g @ _out(dut, context, "qdot_des"), rel=1e-12)
+    assert rate > 0.0
+
+
+def test_normal_force_term_pushes_into_the_object(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, Kf=[1.0, 1.0, 1.0])
+    tau_light = _out(dut, context, "tau")[0:3]  # f_act = 0.3 N < f_des
+    _set(dut, context, normal_force=[cfg.gait_normal_force, 1.5, 1.5, 1.5])
+    tau_balanced = _out(dut, context, "tau")[0:3]
+    J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
+    # The fingertip force that the torque difference produces: J^T F = Δτ.
+    F = np.linalg.solve(J.T, tau_light - tau_balanced)
+    np.testing.assert_allclose(F, (cfg.gait_normal_force - F_ACT) * n, atol=1e-12)
+    assert F @ n > 0.0
+
+
+def test_infeasible_tick_counts_a_failure_and_ramps_towards_zero(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC)
+    # Fingertip off the surface, so that (8c) uses the stored normal; choose one whose
+    # hyperplane a . q̇ = 0 (a = J^T n, all entries > 0) misses the box around q̇_prev > 0.
+    _set(dut, context, in_contact=[0, 1, 1, 1], normal_force=[0.0, 1.5, 1.5, 1.5])
+    hand.update(BENCH_POSTURE)
+    J = hand.jacobian(0)
+    n = np.linalg.solve(J.T, np.ones(3))
+    n /= np.linalg.norm(n)
+    qdot_prev = np.array([0.012, 0.003, 0.010])
+    dut.set_memory(context, qdot_prev=qdot_prev, finger=0, n_W=n)
+    # Each component steps towards zero by σ (or to zero): not held at q̇_prev.
+    for failures, expected in enumerate(([0.010, 0.001, 0.008], [0.008, 0.0, 0.006]), start=1):
+        np.testing.assert_allclose(_out(dut, context, "qdot_des"), expected, atol=1e-15)
+        _tick(dut, context, cfg.period)
+        assert _out(dut, context, "lp_failures") == failures
+        np.testing.assert_allclose(dut.memory(context)["qdot_prev"], expected, atol=1e-15)
+        np.testing.assert_allclose(dut.memory(context)["n_W"], n)
+
+
+def test_out_of_contact_uses_the_last_known_normal(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC)
+    _tick(dut, context, cfg.period)
+    n_known = dut.memory(context)["n_W"]
+    _set(dut, context, in_contact=[0, 1, 1, 1], normal_force=[0.0, 1.5, 1.5, 1.5])
+    hand.update(BENCH_POSTURE)
+    a = hand.jacobian(0).T @ n_known  # at the sphere's centre: no contact location
+    qdot_des = _out(dut, context, "qdot_des")
+    assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)
+    assert np.abs(qdot_des).max() > 0.0 and _out(dut, context, "lp_failures") == 0
+
+
+def test_changing_breaking_finger_resets_qdot_prev(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC)
+    for _ in range(10):
+        _tick(dut, context, cfg.period)
+    qdot_prev = dut.memory(context)["qdot_prev"]
+    assert np.abs(qdot_prev).max() > 5 * cfg.sigma  # the premise: far from rest
+    _set(dut, context, breaking_finger=2)
+    qdot_des = _out(dut, context, "qdot_des")
+    assert np.abs(qdot_des).max() <= cfg.sigma + TOL  # one (8d) step from zero, not from prev
+    _tick(dut, context, cfg.period)
+    assert dut.memory(context)["finger"] == 2
+    np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)

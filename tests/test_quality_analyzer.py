@@ -1,0 +1,237 @@
+"""GraspQualityAnalyzer with FixValue on every input, stepped through its periodic update."""
+
+import numpy as np
+import pytest
+
+from drake_gait import quality
+from drake_gait.bench import BENCH_POSTURE, tactile_toward_axis
+from drake_gait.hand import HandModel, finger_slice
+from drake_gait.scenario import ControllerConfig
+from drake_gait.systems.quality_analyzer import GAIT, HOLD, GraspQualityAnalyzer
+
+# Above any Q this hand reaches (Q_o is a few 1e-3 m^2, Q_h <= 0): every tick "wants" a gait.
+LOW_QUALITY = dict(quality_threshold=1.0)
+DELTA = ControllerConfig().quality_rate_stop
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return HandModel()
+
+
+@pytest.fixture(scope="module")
+def p_TC(hand):
+    return tactile_toward_axis(hand, BENCH_POSTURE)
+
+
+def _make(hand, p_TC, gaits=True, gaits_config=True, **config):
+    """The analyzer and its context, every input fixed to a firm four-finger hold."""
+    cfg = ControllerConfig(gaits=gaits_config, **config)
+    dut = GraspQualityAnalyzer(hand, cfg, gaits=gaits)
+    context = dut.CreateDefaultContext()
+    _set(
+        dut,
+        context,
+        q=BENCH_POSTURE,
+        in_contact=np.ones(4),
+        normal_force=np.full(4, 1.5),
+        p_TC=p_TC,
+        quality_rate=np.nan,
+    )
+    return dut, context, cfg
+
+
+def _set(dut, context, **inputs):
+    for name, value in inputs.items():
+        if name == "q":
+            name, value = "hand_state", np.concatenate([value, np.zeros(12)])
+        dut.GetInputPort(name).FixValue(context, np.atleast_1d(np.asarray(value, dtype=float)))
+
+
+def _tick(dut, context, period):
+    """The periodic update at the context's time, then time moves on by one period."""
+    context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+    context.SetTime(context.get_time() + period)
+
+
+def _out(dut, context, name):
+    value = dut.GetOutputPort(name).Eval(context).copy()
+    return value[0] if len(value) == 1 else value
+
+
+def _run_until_mode(dut, context, cfg, mode, max_ticks=1000):
+    """Ticks until the mode output is ``mode``; returns the time of the tick that switched."""
+    for _ in range(max_ticks):
+        t = context.get_time()
+        _tick(dut, context, cfg.period)
+        if _out(dut, context, "mode") == mode:
+            return t
+    raise AssertionError(f"mode {mode} never reached")
+
+
+def test_outputs_come_from_state_only(hand, p_TC):
+    dut, context, _ = _make(hand, p_TC)
+    for i in range(dut.num_input_ports()):
+        for j in range(dut.num_output_ports()):
+            assert not dut.HasDirectFeedthrough(i, j)
+    assert np.isnan(_out(dut, context, "quality")).all()  # no tick yet
+    assert _out(dut, context, "breaking_finger") == -1 and _out(dut, context, "mode") == HOLD
+
+
+def test_quality_matches_the_quality_module(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC)
+    _tick(dut, context, cfg.period)
+
+    q = BENCH_POSTURE
+    hand.update(q)
+    p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
+    k = quality.choose_breaking_finger(
+        q.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC, cfg.w1, cfg.w2
+    )
+    Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
+    Q_o = quality.object_grasp_quality(np.delete(p_WC, k, axis=0), p_WC[k])
+    expected = [Q_h, Q_o, quality.overall_quality(Q_o, Q_h, cfg.w1, cfg.w2)]
+    np.testing.assert_allclose(_out(dut, context, "quality"), expected, rtol=1e-12)
+    # The four contacts make a square about the cylinder's axis: its doubled area is 4 r^2.
+    r = np.linalg.norm(p_WC[:, :2], axis=1)
+    assert Q_o == pytest.approx(4 * r.mean() ** 2, rel=1e-9)
+    # The paper's default threshold (0) is below this grasp's Q: no gait.
+    assert _out(dut, context, "mode") == HOLD
+
+
+def test_starts_a_gait_when_quality_is_low_but_not_before_min_hold_time(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    t_start = _run_until_mode(dut, context, cfg, GAIT)
+    assert t_start == pytest.approx(cfg.min_hold_time)
+    hand.update(BENCH_POSTURE)
+    p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
+    chosen = quality.choose_breaking_finger(
+        BENCH_POSTURE.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC
+    )
+    assert _out(dut, context, "breaking_finger") == chosen
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        dict(gaits=False),
+        dict(config_gaits=False),
+        dict(in_contact=[1, 1, 0, 1], normal_force=[1.5, 1.5, 0.0, 1.5]),
+        dict(normal_force=[1.5, 1.5, 0.1, 1.5]),  # touching, but not firmly
+    ],
+    ids=["gaits_disabled", "config_gaits_false", "finger_out_of_contact", "finger_not_firm"],
+)
+def test_no_start_without_gaits_or_a_firm_four_finger_grasp(hand, p_TC, case):
+    case = dict(case)
+    gaits, config_gaits = case.pop("gaits", True), case.pop("config_gaits", True)
+    dut, context, cfg = _make(hand, p_TC, gaits=gaits, **LOW_QUALITY, gaits_config=config_gaits)
+    _set(dut, context, **case)
+    for _ in range(round(2 * cfg.min_hold_time / cfg.period)):
+        _tick(dut, context, cfg.period)
+        assert _out(dut, context, "mode") == HOLD
+        assert _out(dut, context, "breaking_finger") == -1
+    assert np.isfinite(_out(dut, context, "quality")).all()  # quality is still analysed
+
+
+def _posture_choosing_another(hand, p_TC, finger):
+    """A posture near BENCH_POSTURE where choose_breaking_finger does not pick ``finger``."""
+    for other in range(4):
+        for end in (hand.q_max, hand.q_min):
+            q = BENCH_POSTURE.copy()
+            s = finger_slice(other)
+            q[s] = end[s] + np.sign(hand.q_mid[s] - end[s]) * 0.01
+            hand.update(q)
+            p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
+            fresh = quality.choose_breaking_finger(
+                q.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC
+            )
+            if fresh != finger:
+                return q, p_WC
+    raise AssertionError(f"no nearby posture makes a finger other than {finger} preferable")
+
+
+def test_the_gaiting_finger_continues(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    _run_until_mode(dut, context, cfg, GAIT)
+    gaiting = int(_out(dut, context, "breaking_finger"))
+    # Push another finger next to a joint limit, so that a fresh choice would pick another.
+    q, p_WC = _posture_choosing_another(hand, p_TC, gaiting)
+    _set(dut, context, q=q, quality_rate=1.0)
+    for _ in range(20):
+        _tick(dut, context, cfg.period)
+        assert _out(dut, context, "breaking_finger") == gaiting
+    # ... and Q_o is that of the gaiting finger as the free one.
+    Q_o = quality.object_grasp_quality(np.delete(p_WC, gaiting, axis=0), p_WC[gaiting])
+    assert _out(dut, context, "quality")[1] == pytest.approx(Q_o, rel=1e-12)
+
+
+@pytest.mark.parametrize("rate", [0.0, DELTA / 2, np.nan], ids=["zero", "below_delta", "nan"])
+def test_stops_when_rate_is_small_and_finger_back_after_min_gait_time(hand, p_TC, rate):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    t_start = _run_until_mode(dut, context, cfg, GAIT)
+    _set(dut, context, quality_rate=rate)
+    t_stop = _run_until_mode(dut, context, cfg, HOLD)
+    assert t_stop - t_start == pytest.approx(cfg.min_gait_time)
+    assert _out(dut, context, "breaking_finger") == -1
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        dict(quality_rate=10 * DELTA),
+        dict(quality_rate=0.0, normal_force=[1.5, 1.5, 1.5, 1.5], in_contact=[0, 0, 0, 0]),
+        dict(quality_rate=0.0, normal_force=np.full(4, 0.2)),  # < gait_normal_force / 2
+    ],
+    ids=["still_improving", "finger_in_the_air", "finger_touching_lightly"],
+)
+def test_no_stop_while_improving_or_before_the_finger_is_back(hand, p_TC, case):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    _run_until_mode(dut, context, cfg, GAIT)
+    _set(dut, context, **case)
+    for _ in range(round(3 * cfg.min_gait_time / cfg.period)):
+        _tick(dut, context, cfg.period)
+        assert _out(dut, context, "mode") == GAIT
+
+
+def test_no_chatter_when_rate_hovers_around_delta(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    modes, times = [], []
+    for i in range(round(2.0 / cfg.period)):
+        # Q stays below δ_Q throughout; Q̇ flips across δ every tick.
+        _set(dut, context, quality_rate=DELTA * (0.5 if i % 2 else 2.0))
+        times.append(context.get_time())
+        _tick(dut, context, cfg.period)
+        modes.append(_out(dut, context, "mode"))
+    modes = np.array(modes)
+    switches = np.flatnonzero(np.diff(modes)) + 1
+    assert len(switches) >= 4  # it does gait, repeatedly
+    segment_starts = np.r_[0, switches]
+    for begin, end in zip(segment_starts[:-1], segment_starts[1:]):
+        dwell = times[end] - times[begin]
+        min_dwell = cfg.min_gait_time if modes[begin] == GAIT else cfg.min_hold_time
+        assert dwell >= min_dwell - 1e-9, (modes[begin], times[begin], dwell)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(p_TC=np.full(12, np.nan)),
+        dict(q=np.full(12, np.inf)),
+        dict(normal_force=[1.5, np.nan, 1.5, 1.5]),
+        dict(quality_rate=np.inf),
+    ],
+    ids=["p_TC_nan", "q_inf", "force_nan", "rate_inf"],
+)
+def test_non_finite_input_keeps_state_and_counts_a_fault(hand, p_TC, bad):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    _run_until_mode(dut, context, cfg, GAIT)
+    before = context.get_discrete_state(0).get_value().copy()
+    outputs = {name: _out(dut, context, name) for name in ("breaking_finger", "mode", "quality")}
+    _set(dut, context, **bad)
+    for _ in range(round(2 * cfg.min_gait_time / cfg.period)):
+        _tick(dut, context, cfg.period)
+    for name, value in outputs.items():
+        np.testing.assert_array_equal(_out(dut, context, name), value)
+    after = context.get_discrete_state(0).get_value()
+    np.testing.assert_array_equal(after[:-1], before[:-1])
+    assert _out(dut, context, "faults") == round(2 * cfg.min_gait_time / cfg.period)
