@@ -1,7 +1,14 @@
-"""Wires the simulation and the controller in one DiagramBuilder (DESIGN §1).
+"""Wires the paper's Fig. 1 in one DiagramBuilder (DESIGN §1).
 
-Today the hand is driven by the interim grasp-and-hold controller (``systems/grasp_hold.py``);
-the paper's dual-stage controller replaces it as its stages land.
+Sim side: the plant with the hand, the free object and the pedestal; the tactile array, the
+object tracker, the actuators, the disturbance. Controller side, at ``controller.period``:
+GraspQualityAnalyzer → FingerGaitPlanner for the breaking finger and ManipulationController for
+the others → TorqueCommandMux; then the TorquePid at the plant's rate. The controller side sees
+the hand's encoders, the tactile readings and the tracked pose only; its model of the hand is
+its own HandModel.
+
+``controller="hold"`` instead holds the hand with Drake's implicit joint PD fed by
+GraspHoldReference (no Python in the loop): the plant-only baseline of the benchmark.
 """
 
 import dataclasses as dc
@@ -10,14 +17,21 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.tree import PdControllerGains
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from drake_gait.hand import HandModel
 from drake_gait.scenario import Scenario
+from drake_gait.systems.desired_motion import DesiredObjectMotion
 from drake_gait.systems.disturbance import ObjectDisturbance
+from drake_gait.systems.gait_planner import FingerGaitPlanner
 from drake_gait.systems.grasp_hold import GraspHoldReference
+from drake_gait.systems.manipulation import ManipulationController
+from drake_gait.systems.object_tracker import ObjectTracker
+from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer
 from drake_gait.systems.tactile import TactileSensorArray
+from drake_gait.systems.timing import TickTimer
+from drake_gait.systems.torque_pid import ActuatorModel, TorqueCommandMux, TorquePid
 from drake_gait.world import World, add_world, fingertip_targets, solve_fingertip_ik
 
 LOG_PERIOD = 0.01
@@ -32,27 +46,20 @@ class Handles:
     world: World
     tactile: TactileSensorArray
     loggers: dict[str, VectorLogSink]
-    visualizer: object | None
+    visualizer: MeshcatVisualizer | None
+    timer: TickTimer | None = None
+    counters: dict[str, LeafSystem] = dc.field(default_factory=dict)
+    """System → name of its output port that counts faults or solver failures."""
 
 
-def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Handles:
+def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
+                  controller: str = "paper") -> Handles:
     builder = DiagramBuilder()
     c = scenario.controller
-    gains = PdControllerGains(p=c.hold_stiffness, d=c.hold_stiffness / 20)
+    hold = controller == "hold"
+    gains = PdControllerGains(p=c.hold_stiffness, d=c.hold_stiffness / 20) if hold else None
     world = add_world(builder, scenario, hold_gains=gains)
     plant = world.plant
-
-    hand = HandModel()
-    X_WO1 = RigidTransform([0.0, 0.0, scenario.task.lift]) @ world.X_WO0
-    q_rest, q_lifted = (
-        solve_fingertip_ik(hand, fingertip_targets(scenario.object, X, hand, c.hold_squeeze),
-                           world.q0)
-        for X in (world.X_WO0, X_WO1)
-    )
-    hold = builder.AddSystem(GraspHoldReference(q_rest, q_lifted, scenario.task.lift_duration))
-    builder.Connect(hold.get_output_port(), plant.get_desired_state_input_port(world.hand))
-    zero = builder.AddSystem(ConstantVectorSource([0.0] * plant.num_actuators(world.hand)))
-    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))
 
     s = scenario.sensors
     tactile = builder.AddSystem(TactileSensorArray(
@@ -60,16 +67,27 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Handles
     builder.Connect(plant.get_contact_results_output_port(),
                     tactile.GetInputPort("contact_results"))
     builder.Connect(plant.get_body_poses_output_port(), tactile.GetInputPort("body_poses"))
-
     push = builder.AddSystem(ObjectDisturbance(world.object_body.index(), scenario.disturbance))
     builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+    tracker = builder.AddSystem(ObjectTracker(plant, world.object_body, s, scenario.seed))
+    builder.Connect(plant.get_body_poses_output_port(), tracker.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    tracker.GetInputPort("body_spatial_velocities"))
+    desired = builder.AddSystem(DesiredObjectMotion(scenario.task))
+    builder.Connect(tracker.GetOutputPort("X_WO"), desired.GetInputPort("X_WO"))
 
-    loggers = {
+    logged = {
         "state": plant.get_state_output_port(),
-        "tau": plant.get_net_actuation_output_port(world.hand),
         "normal_force": tactile.GetOutputPort("normal_force"),
+        "object_pose_desired": desired.GetOutputPort("pose"),
     }
-    for name, port in list(loggers.items()):
+    if hold:
+        handles = _wire_hold(builder, scenario, world, logged)
+    else:
+        handles = _wire_paper(builder, scenario, world, tactile, tracker, desired, logged)
+
+    loggers = {}
+    for name, port in logged.items():
         sink = builder.AddSystem(VectorLogSink(port.size(), LOG_PERIOD))
         sink.set_name(f"log_{name}")
         builder.Connect(port, sink.get_input_port())
@@ -82,4 +100,74 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Handles
         ContactVisualizer.AddToBuilder(
             builder, plant, meshcat,
             ContactVisualizerParams(publish_period=1 / 30, newtons_per_meter=100.0))
-    return Handles(builder.Build(), world, tactile, loggers, visualizer)
+    return Handles(builder.Build(), world, tactile, loggers, visualizer, *handles)
+
+
+def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged):
+    """The dual-stage controller of the paper, the torque loop and the actuators."""
+    plant, c = world.plant, scenario.controller
+    hand = HandModel()  # the controller's own model, shared by its systems
+    timer = TickTimer(c.period)
+    analyzer = builder.AddSystem(GraspQualityAnalyzer(hand, c, timer, gaits=c.gaits))
+    planner = builder.AddSystem(FingerGaitPlanner(hand, c, timer))
+    manipulation = builder.AddSystem(
+        ManipulationController(hand, c, scenario.believed_object_mass(), timer))
+    mux = builder.AddSystem(TorqueCommandMux(c.period, timer))
+    h = plant.time_step()
+    pid = builder.AddSystem(TorquePid(12, c.torque_kp, c.torque_ki, c.torque_kd, h))
+    a = scenario.actuator
+    actuator = builder.AddSystem(
+        ActuatorModel(12, a.time_constant, h, a.torque_sensor_noise, scenario.seed))
+
+    hand_state = plant.get_state_output_port(world.hand)
+    for system in (analyzer, planner, manipulation):
+        builder.Connect(hand_state, system.GetInputPort("hand_state"))
+        builder.Connect(tactile.GetOutputPort("in_contact"), system.GetInputPort("in_contact"))
+        builder.Connect(tactile.GetOutputPort("p_TC"), system.GetInputPort("p_TC"))
+    for system in (analyzer, planner):
+        builder.Connect(tactile.GetOutputPort("normal_force"),
+                        system.GetInputPort("normal_force"))
+    breaking = analyzer.GetOutputPort("breaking_finger")
+    for system in (planner, manipulation, mux):
+        builder.Connect(breaking, system.GetInputPort("breaking_finger"))
+    builder.Connect(planner.GetOutputPort("quality_rate"), analyzer.GetInputPort("quality_rate"))
+    for name in ("X_WO", "V_WO"):
+        builder.Connect(tracker.GetOutputPort(name), manipulation.GetInputPort(name))
+    for name in ("X_WOd", "V_WOd", "A_WOd"):
+        builder.Connect(desired.GetOutputPort(name), manipulation.GetInputPort(name))
+    builder.Connect(planner.GetOutputPort("tau"), mux.GetInputPort("planner_tau"))
+    builder.Connect(manipulation.GetOutputPort("tau"), mux.GetInputPort("manipulation_tau"))
+    builder.Connect(mux.GetOutputPort("tau_cmd"), pid.GetInputPort("tau_cmd"))
+    builder.Connect(actuator.GetOutputPort("tau_measured"), pid.GetInputPort("tau_measured"))
+    builder.Connect(pid.GetOutputPort("u"), actuator.GetInputPort("u"))
+    builder.Connect(actuator.GetOutputPort("tau"), plant.get_actuation_input_port(world.hand))
+
+    logged.update({
+        "tau": actuator.GetOutputPort("tau"),
+        "breaking_finger": breaking,
+        "quality": analyzer.GetOutputPort("quality"),
+        "quality_rate": planner.GetOutputPort("quality_rate"),
+    })
+    counters = {"lp_failures": (planner, "lp_failures"),
+                "qp_failures": (manipulation, "qp_failures"),
+                "analyzer_faults": (analyzer, "faults")}
+    return timer, counters
+
+
+def _wire_hold(builder, scenario, world, logged):
+    """The interim grasp-and-hold: implicit PD towards a squeeze posture lifted on the task's
+    profile. Its postures come from the sim side's grasp, so it is a baseline only."""
+    plant, c = world.plant, scenario.controller
+    hand = HandModel()
+    X_WO1 = RigidTransform([0.0, 0.0, scenario.task.lift]) @ world.X_WO0
+    q_rest, q_lifted = (
+        solve_fingertip_ik(hand, fingertip_targets(scenario.object, X, hand, c.hold_squeeze),
+                           world.q0)
+        for X in (world.X_WO0, X_WO1)
+    )
+    hold = builder.AddSystem(GraspHoldReference(q_rest, q_lifted, scenario.task.lift_duration))
+    builder.Connect(hold.get_output_port(), plant.get_desired_state_input_port(world.hand))
+    zero = builder.AddSystem(ConstantVectorSource([0.0] * plant.num_actuators(world.hand)))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))
+    logged["tau"] = plant.get_net_actuation_output_port(world.hand)
+    return None, {}

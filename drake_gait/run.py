@@ -17,7 +17,6 @@ from drake_gait.hand import HandModel
 from drake_gait.metrics import DROP_HEIGHT, DROP_NO_CONTACT_TIME, compute_metrics
 from drake_gait.plots import plot_run
 from drake_gait.scenario import Scenario
-from drake_gait.systems.desired_motion import desired_object_motion
 from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DROPPED = 0, 1, 2, 3
@@ -40,13 +39,14 @@ def start_meshcat(port: int | None = None) -> Meshcat:
 
 
 def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
-                 record: bool = True, progress=sys.stderr) -> tuple[dict, int]:
+                 record: bool = True, progress=sys.stderr,
+                 controller: str = "paper") -> tuple[dict, int]:
     """Runs ``scenario``; returns its metrics and the exit code (0 held, 3 dropped)."""
     out.mkdir(parents=True, exist_ok=True)
     wall_start = time.perf_counter()
     if meshcat is None and record:
         meshcat = start_meshcat()
-    handles = build_diagram(scenario, meshcat)
+    handles = build_diagram(scenario, meshcat, controller)
     simulator = Simulator(handles.diagram)
     root = simulator.get_mutable_context()
     plant_context = handles.world.plant.GetMyMutableContextFromRoot(root)
@@ -68,9 +68,15 @@ def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
     if progress and progress.isatty():
         progress.write("\n")
 
-    log = collect_log(handles, root, scenario)
+    log = collect_log(handles, root)
     wall = time.perf_counter() - wall_start
-    metrics = compute_metrics(log, scenario.task.lift_duration, wall, None, 0)
+    counts = {name: int(system.GetOutputPort(port).Eval(system.GetMyContextFromRoot(root))[0])
+              for name, (system, port) in handles.counters.items()}
+    metrics = compute_metrics(
+        log, scenario.task.lift_duration, wall,
+        handles.timer.summary() if handles.timer else None,
+        counts.get("lp_failures", 0) + counts.get("qp_failures", 0))
+    metrics.update(counts)
     write_outputs(out, log, metrics, handles, meshcat if record else None)
     if interrupted:
         return metrics, interrupted
@@ -118,45 +124,38 @@ def _crossed(t: float, every: float) -> bool:
     return int(t / every + 1e-9) != int((t - CHUNK) / every + 1e-9)
 
 
-def collect_log(handles: Handles, root, scenario: Scenario) -> dict:
+def collect_log(handles: Handles, root) -> dict:
     """The log.npz arrays of DESIGN §4, from the loggers."""
     plant, world = handles.world.plant, handles.world
     state = handles.loggers["state"].FindLog(root)
     t = state.sample_times()
     x = state.data().T
+    n = len(t)
     nq = plant.num_positions()
-    hand_q = [plant.get_joint(j).position_start() for j in plant.GetJointIndices(world.hand)
-              if plant.get_joint(j).num_positions() == 1]
-    hand_v = [plant.get_joint(j).velocity_start() for j in plant.GetJointIndices(world.hand)
-              if plant.get_joint(j).num_velocities() == 1]
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(world.hand)]
+    hand_q = [j.position_start() for j in joints if j.num_positions() == 1]
+    hand_v = [nq + j.velocity_start() for j in joints if j.num_velocities() == 1]
     i0 = world.object_body.floating_positions_start()
     quat, xyz = x[:, i0:i0 + 4], x[:, i0 + 4:i0 + 7]
-    desired = np.array([_pose7(desired_object_motion(ti, scenario.task, world.X_WO0)[0])
-                        for ti in t]).reshape(-1, 7)
-    n = len(t)
 
-    def aligned(name):
-        data = handles.loggers[name].FindLog(root).data().T
-        return data[:n] if len(data) >= n else np.vstack([data, np.full((n - len(data),
-                                                                         data.shape[1]), np.nan)])
+    def logged(name, width, fill=np.nan):
+        if name not in handles.loggers:
+            return np.full((n, width), fill)
+        data = handles.loggers[name].FindLog(root).data().T[:n]
+        return np.vstack([data, np.full((n - len(data), width), fill)])
 
     return {
         "t": t,
         "object_pose": np.hstack([xyz, quat]),
-        "object_pose_desired": desired,
+        "object_pose_desired": logged("object_pose_desired", 7),
         "q": x[:, hand_q],
-        "v": x[:, nq + np.array(hand_v)],
-        "tau": aligned("tau"),
-        "normal_force": aligned("normal_force"),
-        "breaking_finger": np.full(n, -1, dtype=int),
-        "quality": np.full((n, 3), np.nan),
-        "quality_rate": np.full(n, np.nan),
+        "v": x[:, hand_v],
+        "tau": logged("tau", 12),
+        "normal_force": logged("normal_force", 4),
+        "breaking_finger": logged("breaking_finger", 1, -1)[:, 0].astype(int),
+        "quality": logged("quality", 3),
+        "quality_rate": logged("quality_rate", 1)[:, 0],
     }
-
-
-def _pose7(X) -> np.ndarray:
-    q = X.rotation().ToQuaternion()
-    return np.r_[X.translation(), q.w(), q.x(), q.y(), q.z()]
 
 
 def _atomic_write(path: Path, write) -> None:

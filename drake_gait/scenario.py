@@ -133,7 +133,7 @@ class ControllerConfig:
 class ActuatorConfig:
     """The hand's motors as the simulator models them (sim side)."""
 
-    time_constant: float = 0.005
+    time_constant: float = 0.002
     """First-order lag (s) from commanded to produced joint torque."""
     torque_sensor_noise: float = 0.0
     """Standard deviation (N·m) of the joint torque sensors."""

@@ -59,6 +59,15 @@ def test_without_noise_reports_the_true_pose_and_twist(plant_and_body, latency):
     _assert_reports_truth(dut, context)
 
 
+def test_reports_the_truth_before_any_event(plant_and_body):
+    # Other systems' initialization events (e.g. one latching the initial pose) read the tracker
+    # in the same pass as its own: before its history exists, it must pass the truth through.
+    plant, body = plant_and_body
+    sensors = SensorConfig(tracker_latency=0.01, tracker_position_noise=0.01)
+    dut, context = _fixed(plant, body, sensors)
+    _assert_reports_truth(dut, context)
+
+
 def test_noise_has_the_configured_standard_deviations(plant_and_body):
     plant, body = plant_and_body
     sigma_p, sigma_angle = 0.002, 0.01

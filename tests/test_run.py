@@ -53,7 +53,8 @@ def test_metrics_come_from_the_log(short_run):
     pose = log["object_pose"]
     assert metrics["lift_m"] == pytest.approx(pose[-1, 2] - pose[0, 2])
     assert metrics["lift_m"] > 0.005  # really lifted off the pedestal
-    assert np.all(log["normal_force"][-10:] > 0.5)  # still held by all four
+    # Still held: at least three fingertips press on it (a fourth may be gaiting).
+    assert np.all(np.sum(log["normal_force"][-10:] > 0.5, axis=1) >= 3)
 
 
 def test_refuses_to_overwrite_a_run(short_run, capsys):

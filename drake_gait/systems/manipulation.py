@@ -295,4 +295,5 @@ class ManipulationController(LeafSystem):
             output.SetFromVector(self._tick.Eval(context).f.reshape(-1))
 
     def _calc_failures(self, context, output):
-        output.SetFromVector(self._state(context, self._failures))
+        with self._measure(context):
+            output.SetFromVector(self._state(context, self._failures))

@@ -51,9 +51,13 @@ class ObjectTracker(LeafSystem):
     so :func:`drake_gait.impedance.pose_error` of the measured against the true pose is exactly
     ``[δp, θ]``. The twist is reported delayed but without noise.
 
-    An initialization event fills the history with the object's state in the context being
-    simulated (the world sets it after the context is created), so the outputs are already the
-    true initial pose and twist at t = 0, before the first periodic update.
+    Until the history has been filled the outputs pass the current inputs through (without
+    noise), so a context fresh from ``CreateDefaultContext`` already reports the true pose, and
+    so does the initialization pass, in which other systems' initialization events (e.g. one that
+    latches the initial pose) run on the same pre-initialization state as this one. This
+    system's own initialization event then fills the history with the object's state in the
+    context being simulated (the world sets it after the context is created); the first periodic
+    update does the same if no initialization event ran.
 
     .. pydrake_system::
 
@@ -95,17 +99,25 @@ class ObjectTracker(LeafSystem):
         self._velocities = self.DeclareAbstractInputPort(
             "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
         )
-        # [history, newest first (n samples); noise of the current output].
-        initial = np.zeros(self._n_delay * _SAMPLE_SIZE + _NOISE_SIZE)
+        # [history, newest first (n samples); noise of the current output; filled (0/1)].
+        initial = np.zeros(self._n_delay * _SAMPLE_SIZE + _NOISE_SIZE + 1)
         initial[3 : self._n_delay * _SAMPLE_SIZE : _SAMPLE_SIZE] = 1.0  # identity quaternions
         self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(self._time_step, 0.0, self._sample)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        # Not time: the outputs change only with the state or (unfilled, or n = 0) the inputs.
+        depends_on = {self.xd_ticket(), self.all_input_ports_ticket()}
         self.DeclareAbstractOutputPort(
-            "X_WO", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
+            "X_WO",
+            lambda: AbstractValue.Make(RigidTransform()),
+            self._calc_pose,
+            prerequisites_of_calc=depends_on,
         )
         self.DeclareAbstractOutputPort(
-            "V_WO", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity
+            "V_WO",
+            lambda: AbstractValue.Make(SpatialVelocity()),
+            self._calc_velocity,
+            prerequisites_of_calc=depends_on,
         )
 
     @property
@@ -129,27 +141,32 @@ class ObjectTracker(LeafSystem):
     def _initialize(self, context, discrete_state):
         sample = self._true_sample(context)
         discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([np.tile(sample, self._n_delay), self._draw_noise()])
+            np.concatenate([np.tile(sample, self._n_delay), self._draw_noise(), [1.0]])
         )
         return EventStatus.Succeeded()
 
     def _sample(self, context, discrete_state):
-        n = self._n_delay * _SAMPLE_SIZE
         x = context.get_discrete_state(self._state).value()
+        if not x[-1]:
+            return self._initialize(context, discrete_state)
+        n = self._n_delay * _SAMPLE_SIZE
         new = np.empty_like(x)
         if n > 0:
             new[:_SAMPLE_SIZE] = self._true_sample(context)
             new[_SAMPLE_SIZE:n] = x[: n - _SAMPLE_SIZE]
-        new[n:] = self._draw_noise()
+        new[n:-1] = self._draw_noise()
+        new[-1] = 1.0
         discrete_state.get_mutable_vector(self._state).SetFromVector(new)
         return EventStatus.Succeeded()
 
     def _reported(self, context) -> tuple[np.ndarray, np.ndarray]:
         """The (true) sample the outputs report now, and the noise to put on its pose."""
         x = context.get_discrete_state(self._state).value()
+        if not x[-1]:
+            return self._true_sample(context), np.zeros(_NOISE_SIZE)
         n = self._n_delay * _SAMPLE_SIZE
         sample = self._true_sample(context) if n == 0 else x[n - _SAMPLE_SIZE : n]
-        return sample, x[n:]
+        return sample, x[n:-1]
 
     def _calc_pose(self, context, output):
         sample, noise = self._reported(context)
