@@ -40,6 +40,7 @@ __all__ = [
     "impedance_wrench",
     "integrate_error",
     "pose_error",
+    "saturate_error",
     "velocity_error",
 ]
 
@@ -78,9 +79,14 @@ class ImpedanceGains:
     integral_limit: np.ndarray = field(
         default_factory=lambda: np.array([3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
     )
+    error_limit: np.ndarray = field(
+        default_factory=lambda: np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
+    )
+    """The pose error is saturated at this (m, rad) before the law sees it, so a command the
+    hand cannot follow (a stalled rotation) asks for a bounded wrench, not an ever larger one."""
 
     def __post_init__(self):
-        for name in ("K", "B", "I", "integral_limit"):
+        for name in ("K", "B", "I", "integral_limit", "error_limit"):
             value = np.array(getattr(self, name), dtype=float).reshape(-1)
             if value.shape != (6,):
                 raise ValueError(f"ImpedanceGains.{name} must have 6 entries, got {value.size}")
@@ -94,7 +100,13 @@ class ImpedanceGains:
     def from_config(cls, config) -> ImpedanceGains:
         """The gains of a scenario's ``controller:`` section (a ``ControllerConfig``: its
         ``K``, ``B``, ``I`` and ``integral_limit`` lists, in the paper's order)."""
-        return cls(K=config.K, B=config.B, I=config.I, integral_limit=config.integral_limit)
+        return cls(K=config.K, B=config.B, I=config.I, integral_limit=config.integral_limit,
+                   error_limit=config.error_limit)
+
+
+def saturate_error(e: np.ndarray, gains: ImpedanceGains) -> np.ndarray:
+    """The pose error clamped componentwise to ``gains.error_limit``."""
+    return np.clip(e, -gains.error_limit, gains.error_limit)
 
 
 def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:

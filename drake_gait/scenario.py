@@ -93,6 +93,9 @@ class ControllerConfig:
     """Hysteresis: a gait lasts at least this long (s) before it may end..."""
     min_hold_time: float = 0.2
     """...and the four fingers hold at least this long (s) before the next gait starts."""
+    max_gait_time: float = 2.0
+    """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
+    back in contact (an extension: see GraspQualityAnalyzer)."""
 
     # Velocity-force law (9).
     Kv: list[float] = dc.field(default_factory=lambda: [0.1, 0.1, 0.1])
@@ -103,10 +106,15 @@ class ControllerConfig:
     # Manipulation controller: impedance (11) and the force QP (12).
     K: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 10.0, 10.0, 2.5])
     B: list[float] = dc.field(default_factory=lambda: [5.0, 5.0, 5.0, 0.1, 0.1, 0.025])
-    I: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 1.0, 1.0, 0.25])
+    I: list[float] = dc.field(  # noqa: E741 (the paper's I^d)
+        default_factory=lambda: [50.0, 50.0, 50.0, 1.0, 1.0, 0.25])
     integral_limit: list[float] = dc.field(
         default_factory=lambda: [3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
     """Anti-windup: |I^d ∫e| is clamped per component (N, N·m)."""
+    error_limit: list[float] = dc.field(
+        default_factory=lambda: [0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
+    """The pose error (m, rad) is saturated here before (11): a stalled command asks for a
+    bounded wrench."""
     alpha: list[float] = dc.field(default_factory=lambda: [0.01, 0.01, 1000.0])
     """α1, α2, α3 of (12a)."""
     friction: float = 0.5

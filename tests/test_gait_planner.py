@@ -5,6 +5,7 @@ import pytest
 
 from drake_gait import quality
 from drake_gait.bench import BENCH_POSTURE, tactile_toward_axis
+from drake_gait.gait_lp import GaitLpSolution
 from drake_gait.hand import HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.gait_planner import FingerGaitPlanner
@@ -128,7 +129,9 @@ def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC):
         a = J.T @ n
         assert np.abs(qdot_des).max() <= cfg.qdot_max + TOL  # (8b)
         assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)  # (8c)
-        assert np.abs(qdot_des - qdot_prev).max() <= cfg.sigma + TOL  # (8d)
+        # (8d), from the previous command projected onto this tick's plane (8c).
+        qdot_prev = qdot_prev - a * (a @ qdot_prev) / (a @ a)
+        assert np.abs(qdot_des - qdot_prev).max() <= cfg.sigma + TOL
         reached_bound |= np.abs(qdot_des).max() >= cfg.qdot_max - TOL
         _tick(dut, context, cfg.period)
         np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
@@ -158,24 +161,46 @@ def test_normal_force_term_pushes_into_the_object(hand, p_TC):
     assert F @ n > 0.0
 
 
-def test_infeasible_tick_counts_a_failure_and_ramps_towards_zero(hand, p_TC):
+def test_a_turned_normal_does_not_make_the_lp_infeasible(hand, p_TC):
+    """With the stored q̇_prev far off the new plane (8c), the raw (8d) box would miss it."""
     dut, context, cfg = _make(hand, p_TC)
-    # Fingertip off the surface, so that (8c) uses the stored normal; choose one whose
-    # hyperplane a . q̇ = 0 (a = J^T n, all entries > 0) misses the box around q̇_prev > 0.
     _set(dut, context, in_contact=[0, 1, 1, 1], normal_force=[0.0, 1.5, 1.5, 1.5])
     hand.update(BENCH_POSTURE)
     J = hand.jacobian(0)
     n = np.linalg.solve(J.T, np.ones(3))
     n /= np.linalg.norm(n)
-    qdot_prev = np.array([0.012, 0.003, 0.010])
+    qdot_prev = np.array([0.012, 0.003, 0.010])  # a · q̇_prev >> σ |a|_1
     dut.set_memory(context, qdot_prev=qdot_prev, finger=0, n_W=n)
-    # Each component steps towards zero by σ (or to zero): not held at q̇_prev.
-    for failures, expected in enumerate(([0.010, 0.001, 0.008], [0.008, 0.0, 0.006]), start=1):
-        np.testing.assert_allclose(_out(dut, context, "qdot_des"), expected, atol=1e-15)
+    a = J.T @ n
+    qdot_des = _out(dut, context, "qdot_des")
+    assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)
+    projected = qdot_prev - a * (a @ qdot_prev) / (a @ a)
+    assert np.abs(qdot_des - projected).max() <= cfg.sigma + TOL
+    _tick(dut, context, cfg.period)
+    assert _out(dut, context, "lp_failures") == 0
+
+
+def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypatch):
+    dut, context, cfg = _make(hand, p_TC)
+    qdot_prev = np.array([0.012, 0.003, 0.010])
+    dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
+    # Fault injection: the solver fails on every tick.
+    monkeypatch.setattr(dut._lp, "solve", lambda g, a, prev, *args: GaitLpSolution(
+        False, prev.copy(), float(g @ prev)))
+    J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
+    a = J.T @ n
+    previous = qdot_prev
+    for failures in (1, 2):
+        qdot_des = _out(dut, context, "qdot_des")
+        # Each component of the (projected) previous command steps towards zero by σ.
+        projected = previous - a * (a @ previous) / (a @ a)
+        np.testing.assert_allclose(
+            qdot_des, projected - np.clip(projected, -cfg.sigma, cfg.sigma), atol=1e-12)
+        assert np.abs(qdot_des).max() < np.abs(projected).max()
         _tick(dut, context, cfg.period)
         assert _out(dut, context, "lp_failures") == failures
-        np.testing.assert_allclose(dut.memory(context)["qdot_prev"], expected, atol=1e-15)
-        np.testing.assert_allclose(dut.memory(context)["n_W"], n)
+        previous = dut.memory(context)["qdot_prev"]
+        np.testing.assert_allclose(previous, qdot_des, atol=1e-12)
 
 
 def test_out_of_contact_uses_the_last_known_normal(hand, p_TC):

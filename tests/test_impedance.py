@@ -191,3 +191,11 @@ def test_velocity_error_is_translational_first():
     V = SpatialVelocity(w=[0.1, 0.2, 0.3], v=[1.0, 2.0, 3.0])
     V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.5, 0.0, 0.0])
     np.testing.assert_allclose(velocity_error(V, V_d), [0.5, 2.0, 3.0, 0.1, 0.2, 0.1])
+
+
+def test_saturate_error_clamps_each_component():
+    from drake_gait.impedance import saturate_error
+
+    gains = ImpedanceGains()
+    e = np.array([0.002, -0.05, 0.02, 0.0, 0.5, -3.0])
+    np.testing.assert_allclose(saturate_error(e, gains), [0.002, -0.01, 0.01, 0.0, 0.1, -0.1])

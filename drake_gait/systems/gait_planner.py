@@ -223,6 +223,12 @@ class FingerGaitPlanner(LeafSystem):
             toward = p_static.mean(axis=0) - p_W[k]
             n = toward / max(np.linalg.norm(toward), 1e-12)
         a = J.T @ n
+        # (8d) is measured from the previous command projected onto this tick's (8c): the
+        # tactile normal turns as the fingertip slides, and the previous command, tangent to the
+        # old plane, would otherwise leave the σ-box off the new one (an infeasible LP).
+        a_sq = a @ a
+        if a_sq > 0.0:
+            qdot_prev = qdot_prev - a * (a @ qdot_prev) / a_sq
 
         sol = self._lp.solve(g, a, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
         qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)

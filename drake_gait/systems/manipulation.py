@@ -25,6 +25,7 @@ from drake_gait.impedance import (
     impedance_wrench,
     integrate_error,
     pose_error,
+    saturate_error,
     velocity_error,
 )
 from drake_gait.scenario import ControllerConfig
@@ -216,7 +217,7 @@ class ManipulationController(LeafSystem):
             a_WOd,
         )
         if object_ok:
-            e = pose_error(X_WO, X_WOd)
+            e = saturate_error(pose_error(X_WO, X_WOd), self._gains)
             e_dot = velocity_error(V_WO, V_WOd)
             integral_new = integrate_error(integral, e, self._period, self._gains)
             F_des = impedance_wrench(

@@ -203,8 +203,11 @@ class GraspQualityAnalyzer(LeafSystem):
                     x[[_MODE, _BREAKING, _T_MODE]] = GAIT, k, t
             else:
                 no_gain = np.isnan(rate) or rate < cfg.quality_rate_stop
+                # The LP's Q̇ can stay above δ for long while the three holding fingers keep
+                # losing range; a gait also hands back after max_gait_time.
+                done = no_gain or dwell >= cfg.max_gait_time - _TIME_TOL
                 back = touching[k] and f_n[k] >= 0.5 * cfg.gait_normal_force
-                if dwell >= cfg.min_gait_time - _TIME_TOL and no_gain and back:
+                if dwell >= cfg.min_gait_time - _TIME_TOL and done and back:
                     x[[_MODE, _BREAKING, _T_MODE]] = HOLD, -1.0, t
             value.set_value(x)
 
