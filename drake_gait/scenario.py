@@ -84,7 +84,9 @@ class ControllerConfig:
     quality_threshold: float = 0.0
     """δ_Q: a gait starts when Q drops below it (and all four fingertips hold)."""
     quality_rate_stop: float = 1e-5
-    """δ: a gait ends when the LP's optimal Q̇ falls below it."""
+    """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
+    stop_window: float = 0.1
+    """How long (s) Q̇ < δ must hold before a gait ends (hysteresis)."""
     qdot_max: float = 1.0
     """(8b): |q̇| ≤ qdot_max (rad/s)."""
     sigma: float = 0.002

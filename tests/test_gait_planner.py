@@ -162,16 +162,13 @@ def test_normal_force_term_pushes_into_the_object(hand, p_TC):
 
 
 def test_a_turned_normal_does_not_make_the_lp_infeasible(hand, p_TC):
-    """With the stored q̇_prev far off the new plane (8c), the raw (8d) box would miss it."""
+    """With the stored q̇_prev far off this tick's plane (8c), the raw (8d) box would miss it."""
     dut, context, cfg = _make(hand, p_TC)
-    _set(dut, context, in_contact=[0, 1, 1, 1], normal_force=[0.0, 1.5, 1.5, 1.5])
-    hand.update(BENCH_POSTURE)
-    J = hand.jacobian(0)
-    n = np.linalg.solve(J.T, np.ones(3))
-    n /= np.linalg.norm(n)
-    qdot_prev = np.array([0.012, 0.003, 0.010])  # a · q̇_prev >> σ |a|_1
-    dut.set_memory(context, qdot_prev=qdot_prev, finger=0, n_W=n)
+    J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
     a = J.T @ n
+    qdot_prev = 0.012 * a / np.linalg.norm(a)  # a · q̇_prev >> σ |a|_1
+    assert a @ qdot_prev > cfg.sigma * np.abs(a).sum()
+    dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
     qdot_des = _out(dut, context, "qdot_des")
     assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)
     projected = qdot_prev - a * (a @ qdot_prev) / (a @ a)
@@ -203,17 +200,26 @@ def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypat
         np.testing.assert_allclose(previous, qdot_des, atol=1e-12)
 
 
-def test_out_of_contact_uses_the_last_known_normal(hand, p_TC):
+def test_out_of_contact_slows_down_and_pushes_along_the_last_known_normal(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC)
     _tick(dut, context, cfg.period)
     n_known = dut.memory(context)["n_W"]
+    qdot_prev = np.array([0.004, -0.001, 0.003])
+    dut.set_memory(context, qdot_prev=qdot_prev)
     _set(dut, context, in_contact=[0, 1, 1, 1], normal_force=[0.0, 1.5, 1.5, 1.5])
-    hand.update(BENCH_POSTURE)
-    a = hand.jacobian(0).T @ n_known  # at the sphere's centre: no contact location
     qdot_des = _out(dut, context, "qdot_des")
-    assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)
-    assert np.abs(qdot_des).max() > 0.0 and _out(dut, context, "lp_failures") == 0
-
+    hand.update(BENCH_POSTURE)
+    J = hand.jacobian(0)  # at the sphere's centre: no contact location
+    a = J.T @ n_known
+    projected = qdot_prev - a * (a @ qdot_prev) / (a @ a)
+    np.testing.assert_allclose(qdot_des, projected - np.clip(projected, -cfg.sigma, cfg.sigma),
+                               atol=1e-15)
+    v = np.zeros(3)
+    expected = (np.asarray(cfg.Kv) * (qdot_des - v)
+                + np.asarray(cfg.Kf) * (J.T @ n_known) * cfg.gait_normal_force
+                + hand.gravity_compensation()[0:3])
+    np.testing.assert_allclose(_out(dut, context, "tau")[0:3], expected, atol=1e-12)
+    assert _out(dut, context, "lp_failures") == 0
 
 def test_changing_breaking_finger_resets_qdot_prev(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC)

@@ -194,9 +194,11 @@ def test_no_stop_while_improving_or_before_the_finger_is_back(hand, p_TC, case):
 
 
 def test_no_chatter_when_rate_hovers_around_delta(hand, p_TC):
+    """Q̇ flipping across δ every tick never ends a gait early: Q̇ < δ must last a whole
+    stop_window, so the gait runs to max_gait_time, and the holds last min_hold_time."""
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
     modes, times = [], []
-    for i in range(round(2.0 / cfg.period)):
+    for i in range(round(3 * cfg.max_gait_time / cfg.period)):
         # Q stays below δ_Q throughout; Q̇ flips across δ every tick.
         _set(dut, context, quality_rate=DELTA * (0.5 if i % 2 else 2.0))
         times.append(context.get_time())
@@ -204,12 +206,26 @@ def test_no_chatter_when_rate_hovers_around_delta(hand, p_TC):
         modes.append(_out(dut, context, "mode"))
     modes = np.array(modes)
     switches = np.flatnonzero(np.diff(modes)) + 1
-    assert len(switches) >= 4  # it does gait, repeatedly
+    assert len(switches) >= 3  # it does gait, repeatedly
     segment_starts = np.r_[0, switches]
     for begin, end in zip(segment_starts[:-1], segment_starts[1:]):
         dwell = times[end] - times[begin]
-        min_dwell = cfg.min_gait_time if modes[begin] == GAIT else cfg.min_hold_time
+        min_dwell = cfg.max_gait_time if modes[begin] == GAIT else cfg.min_hold_time
         assert dwell >= min_dwell - 1e-9, (modes[begin], times[begin], dwell)
+
+
+def test_a_sustained_small_rate_ends_the_gait_after_stop_window(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY, min_gait_time=0.02, stop_window=0.1)
+    _set(dut, context, quality_rate=10 * DELTA)
+    t_start = _run_until_mode(dut, context, cfg, GAIT)
+    for _ in range(round(0.3 / cfg.period)):  # still gaining: no stop
+        _tick(dut, context, cfg.period)
+    assert _out(dut, context, "mode") == GAIT
+    t_small = context.get_time()
+    _set(dut, context, quality_rate=0.1 * DELTA)
+    t_stop = _run_until_mode(dut, context, cfg, HOLD)
+    assert t_stop - t_small == pytest.approx(cfg.stop_window, abs=1.5 * cfg.period)
+    assert t_small - t_start < cfg.max_gait_time
 
 
 @pytest.mark.parametrize(

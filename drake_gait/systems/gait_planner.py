@@ -230,8 +230,16 @@ class FingerGaitPlanner(LeafSystem):
         if a_sq > 0.0:
             qdot_prev = qdot_prev - a * (a @ qdot_prev) / a_sq
 
-        sol = self._lp.solve(g, a, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
-        qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
+        if touching:
+            sol = self._lp.solve(g, a, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
+            failed = not sol.success
+            qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
+        else:
+            # Off the surface the tangent plane of (8c) is stale, and moving along it leaves a
+            # convex object further behind: the fingertip slows to rest (8d) while the force
+            # term of (9) brings it back — the paper's "short-range jumps" (§4.2).
+            failed = False
+            qdot_des = self._ramp(qdot_prev)
 
         tau = np.zeros(n_q)
         tau[s] = (
@@ -239,7 +247,7 @@ class FingerGaitPlanner(LeafSystem):
             + self._Kf * a * (cfg.gait_normal_force - f_n[k])
             + hand.gravity_compensation()[s]
         )
-        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, n, not sol.success)
+        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, n, failed)
 
     def _ramp(self, qdot_prev):
         """One tick of (8d)'s rate limit from qdot_prev towards rest."""

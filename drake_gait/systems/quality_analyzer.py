@@ -31,8 +31,8 @@ contact" of §3 that can carry load, not a graze at the tactile threshold (0.05 
 _TIME_TOL = 1e-9
 
 # Discrete state layout.
-_MODE, _BREAKING, _T_MODE, _Q_H, _Q_O, _Q, _FAULTS = range(7)
-_STATE_SIZE = 7
+_MODE, _BREAKING, _T_MODE, _Q_H, _Q_O, _Q, _T_GAIN, _FAULTS = range(8)
+_STATE_SIZE = 8
 
 
 def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
@@ -124,7 +124,7 @@ class GraspQualityAnalyzer(LeafSystem):
         self._quality_rate = self.DeclareVectorInputPort("quality_rate", 1)
 
         x0 = np.full(_STATE_SIZE, np.nan)
-        x0[[_MODE, _BREAKING, _T_MODE, _FAULTS]] = [HOLD, -1.0, 0.0, 0.0]
+        x0[[_MODE, _BREAKING, _T_MODE, _FAULTS, _T_GAIN]] = [HOLD, -1.0, 0.0, 0.0, 0.0]
         self._state_index = self.DeclareDiscreteState(BasicVector(x0))
         # The next state is computed once per context; the update only copies it.
         self._next_state = self.DeclareCacheEntry(
@@ -200,9 +200,13 @@ class GraspQualityAnalyzer(LeafSystem):
                     and dwell >= cfg.min_hold_time - _TIME_TOL
                     and Q < cfg.quality_threshold
                 ):
-                    x[[_MODE, _BREAKING, _T_MODE]] = GAIT, k, t
+                    x[[_MODE, _BREAKING, _T_MODE, _T_GAIN]] = GAIT, k, t, t
             else:
-                no_gain = np.isnan(rate) or rate < cfg.quality_rate_stop
+                # Q̇ < δ must hold for a whole stop_window: a single tick's dip (the LP's
+                # vertex switching, a tactile blip) does not end a gait that still gains.
+                if not (np.isnan(rate) or rate < cfg.quality_rate_stop):
+                    x[_T_GAIN] = t
+                no_gain = t - x[_T_GAIN] >= cfg.stop_window - _TIME_TOL
                 # The LP's Q̇ can stay above δ for long while the three holding fingers keep
                 # losing range; a gait also hands back after max_gait_time.
                 done = no_gain or dwell >= cfg.max_gait_time - _TIME_TOL
