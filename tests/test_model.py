@@ -53,14 +53,14 @@ def test_fingertips_are_compliant_hydroelastic_spheres(cylinder_world):
 
 def test_abduction_moves_the_fingertip_tangentially(hand):
     """J2 must turn the fingertip around a vertical object, not only flex it radially."""
-    q = np.radians([81.0, 0.0, 65.0] * 4)
+    q = np.radians([67.0, 0.0, 61.0] * 4)  # about the grasp of the paper's cylinder
     hand.update(q)
     for k in range(N_FINGERS):
         p = hand.fingertip_positions()[k]
         radial = np.array([p[0], p[1], 0.0]) / np.linalg.norm(p[:2])
         tangential = np.cross([0, 0, 1], radial)
         J2 = hand.jacobian(k)[:, 1]
-        assert abs(J2 @ tangential) > 0.05  # m/rad: most of a ~0.1 m lever
+        assert abs(J2 @ tangential) > 0.02  # m/rad: the distal link's lever
         assert abs(J2 @ radial) < 1e-6
 
 

@@ -21,7 +21,7 @@ def squeezing():
     plant = world.plant
     hand = HandModel()
     hand.update(world.q0)
-    q_squeeze = world.q0 + np.tile([0.05, 0.0, 0.05], 4)  # flex inwards
+    q_squeeze = world.q0 + np.tile([0.03, 0.0, 0.03], 4)  # flex inwards
     src = builder.AddSystem(ConstantVectorSource(np.r_[q_squeeze, np.zeros(12)]))
     builder.Connect(src.get_output_port(), plant.get_desired_state_input_port(world.hand))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(12)))

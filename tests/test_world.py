@@ -47,7 +47,12 @@ def test_initial_grasp_touches_every_object_and_it_rests_on_the_pedestal(overrid
     inspector = query.inspector()
     (object_geometry,) = plant.GetCollisionGeometriesForBody(world.object_body)
     for tip in world.fingertip_geometries:
-        d = query.ComputeSignedDistancePairClosestPoints(tip, object_geometry).distance
+        try:
+            d = query.ComputeSignedDistancePairClosestPoints(tip, object_geometry).distance
+        except RuntimeError:
+            # FCL's GJK fails on some sphere–ellipsoid pairs in contact; the exact distance of
+            # the sphere's centre to the ellipsoid along its normal stands in.
+            d = _ellipsoid_gap(world, plant_context, tip, inspector)
         assert -HYDROELASTIC_LAYER <= d <= 0.001, inspector.GetName(tip)
     pedestal = next(g for g in inspector.GetAllGeometryIds()
                     if inspector.GetName(g) == "pedestal")
@@ -58,6 +63,21 @@ def test_initial_grasp_touches_every_object_and_it_rests_on_the_pedestal(overrid
     lo = np.concatenate([plant.get_joint(j).position_lower_limits() for j in hand])
     hi = np.concatenate([plant.get_joint(j).position_upper_limits() for j in hand])
     assert np.all(q >= lo) and np.all(q <= hi)
+
+
+def _ellipsoid_gap(world, plant_context, tip, inspector):
+    """Signed gap between a fingertip sphere and the ellipsoid object along the ray from the
+    ellipsoid's centre through the sphere's centre (exact on the principal axes, where the
+    world places the fingertips)."""
+    plant = world.plant
+    body = plant.GetBodyFromFrameId(inspector.GetFrameId(tip))
+    p_WT = plant.EvalBodyPoseInWorld(plant_context, body) @ inspector.GetPoseInFrame(tip)
+    X_WO = plant.EvalBodyPoseInWorld(plant_context, world.object_body)
+    p_OT = X_WO.inverse() @ p_WT.translation()
+    (object_geometry,) = plant.GetCollisionGeometriesForBody(world.object_body)
+    e = inspector.GetShape(object_geometry)
+    on_surface = np.sqrt((p_OT[0] / e.a()) ** 2 + (p_OT[1] / e.b()) ** 2 + (p_OT[2] / e.c()) ** 2)
+    return np.linalg.norm(p_OT) * (1 - 1 / on_surface) - inspector.GetShape(tip).radius()
 
 
 def test_surface_point_of_an_ellipse_and_a_box():
