@@ -1,26 +1,51 @@
-"""Micro-benchmarks of the controller's per-tick work (``python -m drake_gait.bench``).
+"""Benchmarks of the real-time claim (``drake-gait bench``; ``python -m drake_gait.bench``).
 
-The paper's claim is real time: the whole dual-stage controller in under a millisecond per
-2 ms control period (§6.3). These time its pieces in isolation, from a realistic gaiting state:
-the hand at q = [81°, 0°, 65°] per finger, grasping a cylinder about the world z axis (3 cm in
-radius for the hand this posture was chosen with), each fingertip's tactile contact on the line
-from its sphere centre to that axis, finger 0 gaiting. The contact locations are derived from
-the hand's own kinematics, so the state stays consistent if the hand's geometry changes.
+The paper's claim is real time: the whole dual-stage controller well inside its 2 ms control
+period (§6.3). Two kinds of measurement:
+
+- **Micro-benchmarks** time the controller's pieces in isolation, from a realistic gaiting state:
+  the hand at q = [81°, 0°, 65°] per finger, grasping a cylinder about the world z axis (3 cm in
+  radius for the hand this posture was chosen with), each fingertip's tactile contact on the
+  line from its sphere centre to that axis, finger 0 gaiting. The contact locations are derived
+  from the hand's own kinematics, so the state stays consistent if the hand's geometry changes.
+- **Closed loop**: the cylinder scenario simulated with the paper's controller, and in the same
+  process and scene the plant alone (``build_diagram(..., controller="hold")``: the hand held by
+  Drake's implicit joint PD, no Python in the loop), advanced in alternating chunks so that both
+  see the same machine load. The ratio of their real-time factors is the controller's overhead.
+  The controller's own tick (analyzer, LP, QP, impedance, mux and the sensing they pull, for one
+  control period) is timed in-process by the run's TickTimer.
 """
 
+import argparse
+import json
+import sys
 import time
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
+from pydrake.systems.analysis import Simulator
 
-from drake_gait import quality
+from drake_gait import PACKAGE_DIR, quality
+from drake_gait.diagram import build_diagram
+from drake_gait.force_qp import ContactForceQp
 from drake_gait.gait_lp import GaitLp
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel, finger_slice
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import ControllerConfig, Scenario, load_scenario
 from drake_gait.systems.gait_planner import FingerGaitPlanner
-from drake_gait.systems.quality_analyzer import contact_points
+from drake_gait.systems.manipulation import ManipulationController
+from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer, contact_points
+from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 BENCH_POSTURE = np.tile(np.radians([81.0, 0.0, 65.0]), N_FINGERS)
-"""q (12,) of every benchmark: the fingertips around a cylinder about the world z axis."""
+"""q (12,) of every micro-benchmark: the fingertips around a cylinder about the world z axis."""
+CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+DEFAULT_DURATION = 10.0
+"""Simulated seconds of the closed-loop benchmark."""
+CHUNK = 0.5
+"""Simulated seconds each simulator advances before the other takes its turn."""
+MASS = 0.5
+"""The object mass of the micro-benchmarks (kg), the paper's."""
 
 
 def tactile_toward_axis(hand: HandModel, q: np.ndarray) -> np.ndarray:
@@ -39,46 +64,60 @@ def tactile_toward_axis(hand: HandModel, q: np.ndarray) -> np.ndarray:
 
 def _stats(seconds) -> dict:
     ms = 1e3 * np.asarray(seconds)
-    return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "n": len(ms)}
+    return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
+            "max": float(np.max(ms)), "n": len(ms)}
+
+
+def _time_each(n: int, prepare, work) -> dict:
+    """Times ``work()`` n times, each after an untimed ``prepare(i)``."""
+    seconds = []
+    for i in range(n):
+        prepare(i)
+        start = time.perf_counter()
+        work()
+        seconds.append(time.perf_counter() - start)
+    return _stats(seconds)
+
+
+def _hand_state_jitter(q: np.ndarray, rng) -> np.ndarray:
+    """[q, v] a hair away from ``q``: each evaluation then misses every cache."""
+    return np.concatenate([q + rng.normal(0.0, 1e-5, len(q)), rng.normal(0.0, 1e-3, len(q))])
 
 
 def micro_benchmarks(n: int = 2000) -> dict:
-    """Times one FingerGaitPlanner tick and one GaitLp.solve, ``n`` times each.
+    """Times the controller's pieces ``n`` times each; every result {median, p99, max} in ms.
 
-    Returns ``{"planner_tick": {...}, "lp_solve": {...}}``, each {median, p99} in ms and n.
-
-    A planner tick is one evaluation of its ``tau`` output (FK, Jacobian, eq. (7), LP (8),
-    eq. (9), N(q)) after the hand state changed by a hair, so the cache always misses. The LP
-    is solved with the coefficients of that state, qdot_prev moved by a hair each time.
+    - ``planner_tick``: one FingerGaitPlanner evaluation for the gaiting finger (FK, Jacobian,
+      eq. (7), LP (8), eq. (9), N(q)), the hand state moved by a hair each time;
+    - ``lp_solve``: GaitLp.solve alone, with that state's coefficients;
+    - ``analyzer_tick``: one GraspQualityAnalyzer update (eqs. (1)–(3), the choice of I_b);
+    - ``manipulation_tick``: one ManipulationController evaluation (impedance (11), QP (12),
+      τ = J_hᵀ f* + N(q)), all four fingers holding;
+    - ``qp_solve``: ContactForceQp.solve alone, with that state's contacts and a wrench that
+      holds the object against gravity while turning it.
     """
     config = ControllerConfig()
     hand = HandModel()
-    planner = FingerGaitPlanner(hand, config)
-    context = planner.CreateDefaultContext()
     q = BENCH_POSTURE
     p_TC = tactile_toward_axis(hand, q)
+    rng = np.random.default_rng(0)
+    results = {}
+
+    # FingerGaitPlanner, finger 0 gaiting, mid-gait.
+    planner = FingerGaitPlanner(hand, config)
+    context = planner.CreateDefaultContext()
     planner.GetInputPort("in_contact").FixValue(context, np.ones(N_FINGERS))
     planner.GetInputPort("normal_force").FixValue(context, [0.4, 1.5, 1.5, 1.5])
     planner.GetInputPort("p_TC").FixValue(context, p_TC)
     planner.GetInputPort("breaking_finger").FixValue(context, [0.0])
-    hand_state = planner.GetInputPort("hand_state").FixValue(
-        context, np.concatenate([q, np.zeros(N_FINGERS * 3)])
-    )
-    tau = planner.GetOutputPort("tau")
-    # Mid-gait: a few ticks of memory, so (8d)'s box is away from zero.
+    state = planner.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(12)])
+    # A few ticks of memory, so that (8d)'s box is away from zero.
     for _ in range(10):
         context.SetDiscreteState(planner.EvalUniquePeriodicDiscreteUpdate(context))
-
-    rng = np.random.default_rng(0)
-    x = np.concatenate([q, np.zeros(N_FINGERS * 3)])
-    planner_s = []
-    for _ in range(n):
-        x[: len(q)] = q + rng.normal(0.0, 1e-5, len(q))
-        x[len(q) :] = rng.normal(0.0, 1e-3, len(q))
-        hand_state.GetMutableData().set_value(x)
-        start = time.perf_counter()
-        tau.Eval(context)
-        planner_s.append(time.perf_counter() - start)
+    tau = planner.GetOutputPort("tau")
+    results["planner_tick"] = _time_each(
+        n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
+        lambda: tau.Eval(context))
 
     # The same LP the planner solved, from its own coefficients.
     hand.update(q)
@@ -86,35 +125,172 @@ def micro_benchmarks(n: int = 2000) -> dict:
     s = finger_slice(0)
     J = hand.jacobian(0, p_TC[:3])
     g = quality.quality_rate_gradient(
-        p_W[1:],
-        p_W[0],
-        J,
-        q[s],
-        hand.q_min[s],
-        hand.q_max[s],
-        quality.default_q_thres(hand.q_min[s], hand.q_max[s]),
-        config.w1,
-        config.w2,
-    )
+        p_W[1:], p_W[0], J, q[s], hand.q_min[s], hand.q_max[s],
+        quality.default_q_thres(hand.q_min[s], hand.q_max[s]), config.w1, config.w2)
     a = J.T @ n_W[0]
     qdot_prev = planner.memory(context)["qdot_prev"]
     lp = GaitLp()
-    lp_s = []
-    for _ in range(n):
-        prev = qdot_prev + rng.normal(0.0, 1e-6, 3)
+    prev = [qdot_prev]
+    results["lp_solve"] = _time_each(
+        n, lambda i: prev.__setitem__(0, qdot_prev + rng.normal(0.0, 1e-6, 3)),
+        lambda: lp.solve(g, a, prev[0], -config.qdot_max, config.qdot_max, config.sigma))
+
+    # GraspQualityAnalyzer, all four holding (the choice of I_b runs every tick).
+    analyzer = GraspQualityAnalyzer(hand, config)
+    context = analyzer.CreateDefaultContext()
+    analyzer.GetInputPort("in_contact").FixValue(context, np.ones(N_FINGERS))
+    analyzer.GetInputPort("normal_force").FixValue(context, np.full(N_FINGERS, 1.5))
+    analyzer.GetInputPort("p_TC").FixValue(context, p_TC)
+    analyzer.GetInputPort("quality_rate").FixValue(context, [np.nan])
+    state = analyzer.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(12)])
+    results["analyzer_tick"] = _time_each(
+        n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
+        lambda: analyzer.EvalUniquePeriodicDiscreteUpdate(context))
+
+    # ManipulationController, all four holding the object at its desired pose while it turns.
+    manipulation = ManipulationController(hand, config, MASS)
+    context = manipulation.CreateDefaultContext()
+    manipulation.GetInputPort("in_contact").FixValue(context, np.ones(N_FINGERS))
+    manipulation.GetInputPort("p_TC").FixValue(context, p_TC)
+    manipulation.GetInputPort("breaking_finger").FixValue(context, [-1.0])
+    manipulation.GetInputPort("X_WO").FixValue(context, RigidTransform())
+    manipulation.GetInputPort("X_WOd").FixValue(context, RigidTransform())
+    manipulation.GetInputPort("V_WO").FixValue(context, SpatialVelocity.Zero())
+    manipulation.GetInputPort("V_WOd").FixValue(
+        context, SpatialVelocity(w=[0.0, 0.0, 0.2], v=np.zeros(3)))
+    manipulation.GetInputPort("A_WOd").FixValue(context, SpatialAcceleration.Zero())
+    state = manipulation.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(12)])
+    for _ in range(10):
+        context.SetDiscreteState(manipulation.EvalUniquePeriodicDiscreteUpdate(context))
+    tau = manipulation.GetOutputPort("tau")
+    results["manipulation_tick"] = _time_each(
+        n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
+        lambda: tau.Eval(context))
+
+    # The QP (12) of that tick alone, f_prev its previous solution.
+    qp = ContactForceQp(N_FINGERS, config.pyramid_edges, config.alpha)
+    F_des = np.array([0.0, 0.0, MASS * 9.81, 0.0, 0.0, -0.05])
+    active = np.ones(N_FINGERS, dtype=bool)
+    f_prev = manipulation.GetOutputPort("f").Eval(context).reshape(N_FINGERS, 3).copy()
+    wrench = [F_des]
+    results["qp_solve"] = _time_each(
+        n, lambda i: wrench.__setitem__(0, F_des + rng.normal(0.0, 1e-3, 6)),
+        lambda: qp.solve(wrench[0], p_W, n_W, np.zeros(3), config.friction, active,
+                         f_min=config.min_normal_force, f_prev=f_prev))
+    return results
+
+
+def _build(scenario: Scenario, controller: str):
+    """A Simulator of ``scenario`` with ``controller``, initialized; and its Handles."""
+    handles = build_diagram(scenario, None, controller)
+    simulator = Simulator(handles.diagram)
+    root = simulator.get_mutable_context()
+    handles.world.set_initial_state(handles.world.plant.GetMyMutableContextFromRoot(root))
+    simulator.Initialize()
+    return simulator, handles
+
+
+def _held(handles, root) -> bool:
+    """The object is still in the hand: not fallen, and some fingertip touches it."""
+    plant, world = handles.world.plant, handles.world
+    z = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root),
+                                  world.object_body).translation()[2]
+    force = handles.tactile.GetOutputPort("normal_force").Eval(
+        handles.tactile.GetMyContextFromRoot(root))
+    return bool(z > world.X_WO0.translation()[2] - 0.02 and np.any(force > CONTACT_THRESHOLD))
+
+
+def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION,
+                          chunk: float = CHUNK) -> dict:
+    """The closed loop and the plant alone on ``scenario``, ``duration`` simulated seconds each,
+    advanced in alternating chunks of ``chunk`` s; wall times count AdvanceTo only.
+
+    Returns ``controller_tick_ms`` {median, p99, max, ticks}, ``realtime_factor`` (closed
+    loop), ``plant_only_realtime_factor``, their ``ratio``, the build times (s) and, so that a
+    number is never read off a run that failed, ``held`` and ``gait_count`` of the closed loop.
+    """
+    runs = {}
+    for name, controller in (("closed_loop", "paper"), ("plant_only", "hold")):
         start = time.perf_counter()
-        lp.solve(g, a, prev, -config.qdot_max, config.qdot_max, config.sigma)
-        lp_s.append(time.perf_counter() - start)
+        simulator, handles = _build(scenario, controller)
+        runs[name] = {"simulator": simulator, "handles": handles, "wall": 0.0,
+                      "build_s": time.perf_counter() - start}
+    t = 0.0
+    while t < duration - 1e-9:
+        t = min(t + chunk, duration)
+        for run in runs.values():
+            start = time.perf_counter()
+            run["simulator"].AdvanceTo(t)
+            run["wall"] += time.perf_counter() - start
+    closed, plant = runs["closed_loop"], runs["plant_only"]
+    root = closed["simulator"].get_context()
+    breaking = closed["handles"].loggers["breaking_finger"].FindLog(root).data()[0]
+    rtf = duration / closed["wall"]
+    plant_rtf = duration / plant["wall"]
+    return {
+        "duration_s": duration,
+        "time_step_s": scenario.plant.time_step,
+        "control_period_s": scenario.controller.period,
+        "controller_tick_ms": closed["handles"].timer.summary(),
+        "realtime_factor": rtf,
+        "plant_only_realtime_factor": plant_rtf,
+        "ratio": rtf / plant_rtf,
+        "closed_loop_wall_s": closed["wall"],
+        "plant_only_wall_s": plant["wall"],
+        "closed_loop_build_s": closed["build_s"],
+        "plant_only_build_s": plant["build_s"],
+        "held": _held(closed["handles"], root),
+        "gait_count": int(np.sum((breaking[:-1] >= 0) & (breaking[1:] != breaking[:-1]))),
+    }
 
-    return {"planner_tick": _stats(planner_s), "lp_solve": _stats(lp_s)}
+
+def run_benchmarks(duration: float = DEFAULT_DURATION, samples: int = 2000,
+                   scenario: Scenario | None = None) -> dict:
+    """Everything ``drake-gait bench`` reports: ``micro`` (:func:`micro_benchmarks`) and
+    ``closed_loop`` (:func:`closed_loop_benchmark` on cylinder.yaml by default)."""
+    scenario = load_scenario(CYLINDER) if scenario is None else scenario
+    return {"micro": micro_benchmarks(samples),
+            "closed_loop": closed_loop_benchmark(scenario, duration)}
 
 
-def main() -> None:
-    results = micro_benchmarks()
-    print(f"{'benchmark':<16}{'median ms':>11}{'p99 ms':>10}{'n':>7}")
-    for name, r in results.items():
-        print(f"{name:<16}{r['median']:>11.4f}{r['p99']:>10.4f}{r['n']:>7d}")
+def format_report(results: dict) -> str:
+    """The human-readable table of :func:`run_benchmarks`' results."""
+    lines = [f"{'controller piece':<20}{'median ms':>11}{'p99 ms':>10}{'max ms':>10}"]
+    for name, r in results["micro"].items():
+        lines.append(f"{name:<20}{r['median']:>11.4f}{r['p99']:>10.4f}{r['max']:>10.4f}")
+    c = results["closed_loop"]
+    tick = c["controller_tick_ms"]
+    lines += [
+        "",
+        f"closed loop, {c['duration_s']:g} s simulated at a {1e3 * c['time_step_s']:g} ms plant "
+        f"step, control every {1e3 * c['control_period_s']:g} ms "
+        f"({'held' if c['held'] else 'NOT held'}, {c['gait_count']} gaits):",
+        f"  controller tick     median {tick['median']:.4f} ms   p99 {tick['p99']:.4f} ms   "
+        f"max {tick['max']:.4f} ms   ({tick['ticks']} ticks)",
+        f"  real-time factor    closed loop {c['realtime_factor']:.2f}   plant only "
+        f"{c['plant_only_realtime_factor']:.2f}   ratio {c['ratio']:.2f}",
+        f"  start-up            closed loop {c['closed_loop_build_s']:.2f} s   plant only "
+        f"{c['plant_only_build_s']:.2f} s",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    """``drake-gait bench [--json] [--duration S] [--samples N] [--scenario YAML]``."""
+    parser = argparse.ArgumentParser(prog="drake-gait bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION,
+                        help=f"simulated seconds of the closed loop (default {DEFAULT_DURATION:g})")
+    parser.add_argument("--samples", type=int, default=2000,
+                        help="repetitions of each micro-benchmark (default 2000)")
+    parser.add_argument("--scenario", default=str(CYLINDER), help="scenario YAML (cylinder.yaml)")
+    args = parser.parse_args(argv)
+    if not args.duration > 0 or args.samples < 1:
+        parser.error("--duration must be > 0 and --samples >= 1")
+    results = run_benchmarks(args.duration, args.samples, load_scenario(args.scenario))
+    print(json.dumps(results, indent=2) if args.json else format_report(results))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

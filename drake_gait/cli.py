@@ -1,6 +1,13 @@
-"""The ``drake-gait`` command line."""
+"""The ``drake-gait`` command line.
+
+Exit codes (DESIGN §4): 0 the run finished and the object was held; 2 bad input (one line on
+stderr naming the field, no traceback); 3 the object was dropped or the simulation failed
+(outputs still written); 130/143 stopped by Ctrl-C/SIGTERM (outputs still written); 1 anything
+else.
+"""
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -17,8 +24,24 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_BAD_INPUT)
 
 
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = 0
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 1-65535, got {text!r}")
+    return port
+
+
+def _host(text: str) -> str:
+    if not text.strip() or any(c.isspace() for c in text):
+        raise argparse.ArgumentTypeError(f"expected a host name or address, got {text!r}")
+    return text
+
+
 def main(argv=None) -> int:
-    parser = _Parser(prog="drake-gait", description=__doc__)
+    parser = _Parser(prog="drake-gait", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="simulate a scenario and write its outputs")
     run.add_argument("scenario", type=Path, help="scenario YAML (sim/scenarios/*.yaml)")
@@ -26,48 +49,119 @@ def main(argv=None) -> int:
     run.add_argument("--set", dest="overrides", action="append", default=[],
                      metavar="KEY.PATH=VALUE", help="override one scenario field (repeatable)")
     run.add_argument("--meshcat", action="store_true",
-                     help="serve live Meshcat on localhost while the run goes")
-    run.add_argument("--meshcat-port", type=int, default=None, help="port for --meshcat")
+                     help="serve live Meshcat while the run goes (on localhost by default)")
+    run.add_argument("--meshcat-host", type=_host, default=None, metavar="HOST",
+                     help="interface for live Meshcat (default localhost; 0.0.0.0 serves every "
+                          "interface); implies --meshcat")
+    run.add_argument("--meshcat-port", type=_port, default=None, metavar="PORT",
+                     help="port for live Meshcat; implies --meshcat")
     run.add_argument("--no-recording", action="store_true",
                      help="skip recording.html (faster)")
     run.add_argument("--force", action="store_true",
-                     help="write into an --out directory that already holds a run")
-    args = parser.parse_args(argv)
-    if args.command == "run":
-        return _run(args)
+                     help="write into an --out directory that is not empty (replacing a run "
+                          "in it)")
+    try:
+        args = parser.parse_args(argv)
+        if args.command == "run":
+            return _run(args)
+    except KeyboardInterrupt as e:  # before the run (or its simulation) started: nothing written
+        signum = getattr(e, "signum", signal.SIGINT)
+        sys.stderr.write(f"drake-gait: {signal.Signals(signum).name}; stopped before the "
+                         "simulation started\n")
+        return 128 + signum
     return 1
+
+
+def _bad(message: str) -> int:
+    sys.stderr.write(f"drake-gait: {message}\n")
+    return EXIT_BAD_INPUT
 
 
 def _run(args) -> int:
     try:
         scenario = load_scenario(args.scenario, args.overrides)
     except ScenarioError as e:
-        sys.stderr.write(f"drake-gait: {e}\n")
-        return EXIT_BAD_INPUT
-    if (args.out / "metrics.json").exists() and not args.force:
-        sys.stderr.write(f"drake-gait: --out {args.out} already holds a run; "
-                         "pass --force to overwrite it\n")
-        return EXIT_BAD_INPUT
+        return _bad(str(e))
+    created = not args.out.exists()
+    problem = _prepare_out(args.out, args.force)
+    if problem:
+        return _bad(problem)
     from drake_gait.run import run_scenario, start_meshcat
 
     meshcat = None
-    if args.meshcat:
-        meshcat = start_meshcat(args.meshcat_port)
+    if args.meshcat or args.meshcat_host or args.meshcat_port:
+        host = args.meshcat_host or "localhost"
+        try:
+            meshcat = start_meshcat(args.meshcat_port, host)
+        except RuntimeError as e:
+            where = f"{host}:{args.meshcat_port}" if args.meshcat_port else host
+            return _bad(f"--meshcat: cannot serve Meshcat on {where} "
+                        f"({' '.join(str(e).split())})")
         print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
     try:
         metrics, code = run_scenario(scenario, args.out, meshcat, record=not args.no_recording)
     except ValueError as e:  # the world cannot be built for this object (e.g. out of reach)
-        sys.stderr.write(f"drake-gait: {e}\n")
-        return EXIT_BAD_INPUT
-    state = "DROPPED" if metrics["dropped"] else "held"
-    m = metrics
-    print(f"{state}: rotation {m['rotation_rad']:.3f} rad, lift {1e3 * m['lift_m']:.1f} mm, "
-          f"max errors {1e3 * m['max_position_error_m']:.1f} mm / "
-          f"{m['max_orientation_error_rad']:.3f} rad, gaits {m['gait_count']}, "
-          f"real-time factor {m['realtime_factor']:.2f}")
-    print(f"outputs in {args.out}/: metrics.json log.npz "
-          f"{'' if args.no_recording else 'recording.html '}pose_error.png quality.png contact.png")
+        if created and not any(args.out.iterdir()):
+            args.out.rmdir()  # leave nothing behind for a bad input
+        return _bad(" ".join(str(e).split()))
+    _summarise(args, metrics)
     return code
+
+
+def _prepare_out(out: Path, force: bool) -> str | None:
+    """Makes ``out`` ready for a run, or says why it cannot be. A directory that holds anything
+    is only written into with --force, and then the files of an earlier run are removed first,
+    so that every output in it comes from this run."""
+    from drake_gait.run import OUTPUTS
+
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: exists and is not a directory"
+    if out.is_dir():
+        try:
+            entries = list(out.iterdir())
+        except OSError as e:
+            return f"--out {out}: cannot read ({e.strerror or e})"
+        if entries and not force:
+            what = "already holds a run" if (out / "metrics.json").exists() else "is not empty"
+            return f"--out {out}: {what}; pass --force to overwrite it"
+        for name in OUTPUTS:
+            try:
+                (out / name).unlink(missing_ok=True)
+            except OSError as e:
+                return f"--out {out}: cannot remove the earlier {name} ({e.strerror or e})"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".drake-gait-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        return f"--out {out}: cannot write there ({e.strerror or e})"
+    return None
+
+
+def _summarise(args, m: dict) -> None:
+    def number(key, scale=1.0, fmt=".3f"):
+        return "n/a" if m.get(key) is None else format(scale * m[key], fmt)
+
+    stopped = m.get("stopped")
+    if stopped == "error":
+        sys.stderr.write(f"drake-gait: the simulation failed: {m.get('error')}; outputs up to "
+                         f"then are in {args.out}/ (traceback in error.log)\n")
+    state = {"SIGINT": "INTERRUPTED", "SIGTERM": "TERMINATED", "error": "FAILED"}.get(
+        stopped, "DROPPED" if m["dropped"] else "held")
+    if m["dropped"] and m.get("drop_time_s") is not None:
+        state += f" at t = {m['drop_time_s']:.2f} s"
+    print(f"{state}: rotation {number('rotation_rad')} rad, "
+          f"lift {number('lift_m', 1e3, '.1f')} mm, "
+          f"max errors {number('max_position_error_m', 1e3, '.1f')} mm / "
+          f"{number('max_orientation_error_rad')} rad, gaits {m['gait_count']}, "
+          f"solver failures {m['solver_failures']}, "
+          f"real-time factor {number('realtime_factor', fmt='.2f')}")
+    files = ["metrics.json", "log.npz"]
+    if not args.no_recording and "recording.html" not in m.get("output_errors", {}):
+        files.append("recording.html")
+    files += ["pose_error.png", "quality.png", "contact.png"]
+    print(f"outputs in {args.out}/: {' '.join(files)}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ fingertip positions p_WT and translational Jacobians J(q_Ib) of eqs. (6)–(9), 
 J_h of τ = J_hᵀ f* + N(q) (§5) and the gravity torques N(q).
 
 Joint order: q has 12 entries, finger k's joints J1, J2, J3 at 3k, 3k+1, 3k+2 (the SDF's order,
-checked at construction). ``update(q)`` sets the context once per tick; every query reads it.
+checked at construction). ``update(q)`` sets the context once per tick; every query reads it,
+and what several systems ask for in one tick (fingertip poses, N(q)) is computed once.
 """
 
 import numpy as np
@@ -22,6 +23,9 @@ N_JOINTS = 3
 HAND_SDF = MODELS_DIR / "hand.sdf"
 FINGERTIP_RADIUS = 0.01
 """Radius of the spherical fingertips (m), as in the SDF; the tactile normal is inferred from it."""
+_ORIGIN = np.zeros(3)
+_ORIGIN.flags.writeable = False
+_UNIT_X = np.array([1.0, 0.0, 0.0])
 
 
 def finger_slice(k: int) -> slice:
@@ -38,7 +42,12 @@ def add_hand(plant: MultibodyPlant):
 
 
 class HandModel:
-    """Fingertip kinematics and gravity torques of the hand, from its own hand-only plant."""
+    """Fingertip kinematics and gravity torques of the hand, from its own hand-only plant.
+
+    ``update(q)`` sets the joint angles once per control tick; the queries after it are
+    memoised until the next change of q, because the controller's three systems share one
+    HandModel and each asks for the same fingertip poses and gravity torques in one tick.
+    """
 
     def __init__(self):
         self.plant = MultibodyPlant(time_step=0.0)
@@ -56,32 +65,80 @@ class HandModel:
         self.q_min = np.array([j.position_lower_limits()[0] for j in joints])
         self.q_max = np.array([j.position_upper_limits()[0] for j in joints])
         self.q_mid = 0.5 * (self.q_min + self.q_max)
+        for limits in (self.q_min, self.q_max, self.q_mid):
+            limits.flags.writeable = False  # shared by every system of the controller
         self._world = self.plant.world_frame()
-        self._q = np.full(N_FINGERS * N_JOINTS, np.nan)
+        self._q_key = None
+        self._forget()
+
+    def _forget(self) -> None:
+        self._X_WT = [None] * N_FINGERS
+        self._tips = None
+        self._gravity = None
+        self._surface = (None, None)
 
     def update(self, q: np.ndarray) -> None:
-        """Sets the joint angles every later query of this tick reads. The controller's systems
-        share one HandModel, so repeating the same q in a tick costs nothing."""
-        if not np.array_equal(q, self._q):
-            self._q = np.array(q, dtype=float)
-            self.plant.SetPositions(self.context, self._q)
+        """Sets the joint angles every later query reads. The controller's systems share one
+        HandModel, so repeating the same q in a tick costs next to nothing (one bytes compare,
+        ~0.1 µs, where np.array_equal takes ~2 µs)."""
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes()
+        if key != self._q_key:
+            self.plant.SetPositions(self.context, q)
+            self._q_key = key
+            self._forget()
 
     def X_WT(self, k: int):
         """Pose of finger k's fingertip frame (at the centre of its sphere) in the world."""
-        return self.tip_frames[k].CalcPoseInWorld(self.context)
+        X = self._X_WT[k]
+        if X is None:
+            X = self._X_WT[k] = self.tip_frames[k].CalcPoseInWorld(self.context)
+        return X
+
+    def fingertip_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """p_WT (4, 3) and R_WT (4, 3, 3) of the four fingertip frames, as arrays (read-only):
+        what vectorised per-tick code needs, without a RigidTransform per operation."""
+        if self._tips is None:
+            M = np.array([self.X_WT(k).GetAsMatrix34() for k in range(N_FINGERS)])
+            p_WT, R_WT = M[:, :, 3], M[:, :, :3]
+            p_WT.flags.writeable = R_WT.flags.writeable = False
+            self._tips = (p_WT, R_WT)
+        return self._tips
 
     def fingertip_positions(self) -> np.ndarray:
         """p_WT of the four fingertip-sphere centres, shape (4, 3)."""
-        return np.array([self.X_WT(k).translation() for k in range(N_FINGERS)])
+        return self.fingertip_frames()[0].copy()
+
+    def surface_points(self, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For the four fingertip spheres, the point p_WC in the direction of each p_TC (a point
+        in that fingertip's frame, any length; ~0 means +x of the frame) and the sphere's
+        outward unit normal n_W there, each (4, 3) in W (read-only, memoised per p_TC)."""
+        p_TC = np.asarray(p_TC, dtype=float).reshape(N_FINGERS, 3)
+        key, value = self._surface
+        p_key = p_TC.tobytes()
+        if key == p_key:
+            return value
+        norm = np.sqrt((p_TC * p_TC).sum(axis=1))
+        valid = norm > 1e-9
+        u_T = np.where(valid[:, None], p_TC / np.where(valid, norm, 1.0)[:, None], _UNIT_X)
+        p_WT, R_WT = self.fingertip_frames()
+        n_W = (R_WT @ u_T[:, :, None])[:, :, 0]
+        p_WC = p_WT + FINGERTIP_RADIUS * n_W
+        p_WC.flags.writeable = n_W.flags.writeable = False
+        self._surface = (p_key, (p_WC, n_W))
+        return p_WC, n_W
 
     def jacobian(self, k: int, p_TQ: np.ndarray | None = None) -> np.ndarray:
         """J(q_k): d p_WQ / d q_k for a point Q fixed in finger k's fingertip frame, (3, 3)."""
-        p_TQ = np.zeros(3) if p_TQ is None else p_TQ
+        p_TQ = _ORIGIN if p_TQ is None else p_TQ
         J = self.plant.CalcJacobianTranslationalVelocity(
             self.context, JacobianWrtVariable.kV, self.tip_frames[k], p_TQ, self._world, self._world
         )
-        return J[:, finger_slice(k)]
+        return J[:, N_JOINTS * k : N_JOINTS * (k + 1)]
 
     def gravity_compensation(self) -> np.ndarray:
-        """N(q): the joint torques that hold the hand against gravity, (12,)."""
-        return -self.plant.CalcGravityGeneralizedForces(self.context)
+        """N(q): the joint torques that hold the hand against gravity, (12,) (read-only)."""
+        if self._gravity is None:
+            self._gravity = -self.plant.CalcGravityGeneralizedForces(self.context)
+            self._gravity.flags.writeable = False
+        return self._gravity

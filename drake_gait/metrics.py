@@ -5,9 +5,10 @@ import numpy as np
 from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 DROP_HEIGHT = 0.02
-"""A drop: the object falls this far (m) below its starting height..."""
+"""A drop: the object is this far (m) below the height the task wants it at — well below its
+lifted height, and beyond what a mass the controller underestimates sags it during the lift..."""
 DROP_NO_CONTACT_TIME = 0.2
-"""...or no fingertip touches it for this long (s)."""
+"""...or no fingertip has touched it for this long (s)."""
 
 
 def quat_to_rotation(q_wxyz: np.ndarray) -> np.ndarray:
@@ -39,21 +40,34 @@ def position_error(pose: np.ndarray, pose_desired: np.ndarray) -> np.ndarray:
     return np.linalg.norm(pose[:, :3] - pose_desired[:, :3], axis=1)
 
 
-def drop_time(t: np.ndarray, pose: np.ndarray, normal_force: np.ndarray) -> float | None:
-    """The first time the object counts as dropped, or None."""
-    low = np.flatnonzero(pose[:, 2] < pose[0, 2] - DROP_HEIGHT)
-    first = t[low[0]] if len(low) else None
-    untouched = ~np.any(normal_force > CONTACT_THRESHOLD, axis=1)
-    start = None
-    for ti, free in zip(t, untouched):
-        if free and start is None:
-            start = ti
-        elif not free:
-            start = None
-        if start is not None and ti - start >= DROP_NO_CONTACT_TIME:
-            first = ti if first is None else min(first, ti)
-            break
-    return first
+def drop_time(t: np.ndarray, pose: np.ndarray, pose_desired: np.ndarray,
+              normal_force: np.ndarray) -> tuple[float | None, str | None]:
+    """The first time the object counts as dropped, and why ("height" or "no_contact"), or
+    (None, None).
+
+    "height": the object is more than DROP_HEIGHT below the desired height at that sample.
+    "no_contact": no fingertip has pressed on it above the tactile threshold for
+    DROP_NO_CONTACT_TIME, measured from the first untouched sample of that stretch.
+    """
+    t = np.asarray(t, dtype=float)
+    if len(t) == 0:
+        return None, None
+    with np.errstate(invalid="ignore"):  # a NaN desired pose never counts as a drop
+        low = np.flatnonzero(pose[:, 2] < pose_desired[:, 2] - DROP_HEIGHT)
+    candidates = []
+    if len(low):
+        candidates.append((float(t[low[0]]), "height"))
+    untouched = ~np.any(np.asarray(normal_force) > CONTACT_THRESHOLD, axis=1)
+    # Start time of the untouched stretch each sample belongs to (the sample itself if touched).
+    starts = np.where(untouched & ~np.r_[False, untouched[:-1]], t, -np.inf)
+    starts = np.maximum.accumulate(starts)
+    free_for = np.where(untouched, t - starts, 0.0)
+    long = np.flatnonzero(free_for >= DROP_NO_CONTACT_TIME - 1e-9)
+    if len(long):
+        candidates.append((float(t[long[0]]), "no_contact"))
+    if not candidates:
+        return None, None
+    return min(candidates)
 
 
 def gait_count(breaking_finger: np.ndarray) -> int:
@@ -64,25 +78,57 @@ def gait_count(breaking_finger: np.ndarray) -> int:
 
 def compute_metrics(log: dict, lift_duration: float, wall_time_s: float,
                     controller_tick_ms: dict | None, solver_failures: int) -> dict:
-    """The metrics.json of DESIGN §4 from a run's log arrays."""
+    """The metrics.json of DESIGN §4 from a run's log arrays (any length, even empty: a run
+    stopped at its first step still reports). Values that cannot be computed are None."""
     t, pose, desired = log["t"], log["object_pose"], log["object_pose_desired"]
+    dropped_at, reason = drop_time(t, pose, desired, log["normal_force"])
+    metrics = {
+        "dropped": dropped_at is not None,
+        "drop_time_s": dropped_at,
+        "drop_reason": reason,
+        "rotation_rad": None,
+        "lift_m": None,
+        "max_position_error_m": None,
+        "max_orientation_error_rad": None,
+        "gait_count": gait_count(log["breaking_finger"]),
+        "sim_time_s": float(t[-1] - t[0]) if len(t) else 0.0,
+        "wall_time_s": wall_time_s,
+        "realtime_factor": None,
+        "controller_tick_ms": controller_tick_ms,
+        "solver_failures": solver_failures,
+    }
+    if wall_time_s > 0:
+        metrics["realtime_factor"] = metrics["sim_time_s"] / wall_time_s
+    if len(t) == 0:
+        return metrics
     after = t >= lift_duration
     if not np.any(after):
         after = np.ones_like(t, dtype=bool)
     yaw = unwrapped_yaw(pose)
-    dropped_at = drop_time(t, pose, log["normal_force"])
-    sim_time = float(t[-1] - t[0]) if len(t) else 0.0
-    return {
-        "dropped": dropped_at is not None,
-        "drop_time_s": dropped_at,
-        "rotation_rad": float(yaw[-1] - yaw[0]),
-        "lift_m": float(pose[-1, 2] - pose[0, 2]),
-        "max_position_error_m": float(np.max(position_error(pose, desired)[after])),
-        "max_orientation_error_rad": float(np.max(orientation_error(pose, desired)[after])),
-        "gait_count": gait_count(log["breaking_finger"]),
-        "sim_time_s": sim_time,
-        "wall_time_s": wall_time_s,
-        "realtime_factor": sim_time / wall_time_s if wall_time_s > 0 else None,
-        "controller_tick_ms": controller_tick_ms,
-        "solver_failures": solver_failures,
-    }
+    metrics.update(
+        rotation_rad=float(yaw[-1] - yaw[0]),
+        lift_m=float(pose[-1, 2] - pose[0, 2]),
+        max_position_error_m=_max(position_error(pose, desired)[after]),
+        max_orientation_error_rad=_max(orientation_error(pose, desired)[after]),
+    )
+    return metrics
+
+
+def _max(values: np.ndarray) -> float | None:
+    """The largest finite value, or None when there is none."""
+    finite = values[np.isfinite(values)]
+    return float(np.max(finite)) if len(finite) else None
+
+
+def json_safe(value):
+    """``value`` with every non-finite float replaced by None and numpy scalars made Python
+    ones, so that ``json.dumps(..., allow_nan=False)`` writes strict JSON."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value

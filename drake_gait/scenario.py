@@ -10,9 +10,13 @@ may know (DESIGN §1). Nothing on the controller side reads ``object``.
 
 import dataclasses as dc
 import math
+import re
+import types
+import typing
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load_typed
+import yaml
+from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 SHAPES = {"cylinder": 2, "capsule": 2, "ellipsoid": 3, "sphere": 1, "box": 3}
@@ -81,8 +85,10 @@ class ControllerConfig:
     # Grasp quality (§3) and the gait LP (8).
     w1: float = 0.99
     w2: float = 0.01
-    quality_threshold: float = 0.0
-    """δ_Q: a gait starts when Q drops below it (and all four fingertips hold)."""
+    quality_threshold: float = 0.0015
+    """δ_Q: a gait starts when Q drops below it (and all four fingertips hold). Q of this
+    hand's initial grasp of the paper's cylinder is about 0.0028; Q falls below 0.0015 after
+    about 0.35 rad of rotation (the paper's gaits start "around 2 seconds")."""
     quality_rate_stop: float = 1e-5
     """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
     stop_window: float = 0.1
@@ -95,26 +101,31 @@ class ControllerConfig:
     """Hysteresis: a gait lasts at least this long (s) before it may end..."""
     min_hold_time: float = 0.2
     """...and the four fingers hold at least this long (s) before the next gait starts."""
-    max_gait_time: float = 2.0
+    max_gait_time: float = 1.5
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
     back in contact (an extension: see GraspQualityAnalyzer)."""
 
     # Velocity-force law (9).
-    Kv: list[float] = dc.field(default_factory=lambda: [0.1, 0.1, 0.1])
-    Kf: list[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
-    gait_normal_force: float = 0.5
+    Kv: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.3])
+    """K_v of (9) (N·m·s/rad). §6.2 has 0.1; this hand's fingertip slides against μ·f_des of
+    friction, and 0.1 left it too slow to relocate before the other fingers ran out of range."""
+    Kf: list[float] = dc.field(default_factory=lambda: [5.0, 5.0, 5.0])
+    """K_f of (9). §6.2 has 1; with K_v = 0.3 that let the fingertip lose the surface."""
+    gait_normal_force: float = 0.6
     """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
 
     # Manipulation controller: impedance (11) and the force QP (12).
     K: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 10.0, 10.0, 2.5])
     B: list[float] = dc.field(default_factory=lambda: [5.0, 5.0, 5.0, 0.1, 0.1, 0.025])
     I: list[float] = dc.field(  # noqa: E741 (the paper's I^d)
-        default_factory=lambda: [50.0, 50.0, 50.0, 1.0, 1.0, 0.25])
+        default_factory=lambda: [150.0, 150.0, 150.0, 1.0, 1.0, 0.25])
+    """I^d of (11). §6.2 has 50 on the force rows; with 50 this hand's lift still lagged 1.3 mm
+    3 s after it ended (cylinder, no gaits, measured), with 150 it is within 0.6 mm."""
     integral_limit: list[float] = dc.field(
-        default_factory=lambda: [3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
+        default_factory=lambda: [5.0, 5.0, 5.0, 0.05, 0.05, 0.05])
     """Anti-windup: |I^d ∫e| is clamped per component (N, N·m)."""
     error_limit: list[float] = dc.field(
-        default_factory=lambda: [0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
+        default_factory=lambda: [0.05, 0.05, 0.05, 0.03, 0.03, 0.03])
     """The pose error (m, rad) is saturated here before (11): a stalled command asks for a
     bounded wrench."""
     alpha: list[float] = dc.field(default_factory=lambda: [0.01, 0.01, 1000.0])
@@ -202,39 +213,152 @@ class Scenario:
 def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> Scenario:
     """Loads ``path`` (None: the defaults), applies ``key.path=value`` overrides, validates.
 
-    Raises ScenarioError with a one-line message naming the field for every bad input.
+    Raises ScenarioError with a one-line message naming the field for every bad input: a file
+    that cannot be read or is not UTF-8, YAML that does not parse, an unknown key, a value of
+    the wrong type, and every check of :func:`validate`.
     """
     scenario = Scenario()
     if path is not None:
         path = Path(path)
         try:
-            text = path.read_text()
+            text = path.read_bytes().decode("utf-8")
         except OSError as e:
-            raise ScenarioError(f"{path}: cannot read ({e.strerror})") from None
-        scenario = _load_layer(text, scenario, str(path))
+            raise ScenarioError(f"{path}: cannot read ({e.strerror or e})") from None
+        except UnicodeDecodeError as e:
+            raise ScenarioError(
+                f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
+        tree = _parse_yaml(text, f"{path}", f"{path}")
+        scenario = _load_layer(tree, text, scenario, str(path))
     for item in overrides:
         key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ScenarioError(f"--set {item}: expected key.path=value")
-        scenario = _load_layer(_nested_yaml(key.strip(), value.strip()), scenario, f"--set {key}")
+        key = key.strip()
+        if not sep or not all(_KEY.fullmatch(part) for part in key.split(".")):
+            raise ScenarioError(
+                f"--set {item}: expected key.path=value, e.g. object.mass=0.6")
+        where = f"--set {item}"
+        tree = _parse_yaml(value.strip(), key, where)
+        for part in reversed(key.split(".")):
+            tree = {part: tree}
+        scenario = _load_layer(tree, yaml.safe_dump(tree), scenario, where)
     validate(scenario)
     return scenario
 
 
-def _nested_yaml(key: str, value: str) -> str:
-    parts = key.split(".")
-    text = value if value else '""'
-    for part in reversed(parts):
-        text = f"{{{part}: {text}}}"
-    return text
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def _load_layer(text: str, defaults: Scenario, where: str) -> Scenario:
+def _parse_yaml(text: str, what: str, where: str):
+    """The raw YAML tree of ``text`` (Drake's loader); a parse error names line and column."""
+    try:
+        return yaml_load_data(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        problem = getattr(e, "problem", None) or str(e)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        message = " ".join(f"{problem}{at}".split())
+        suffix = "" if where == what else f" (in {where})"
+        raise ScenarioError(f"{what}: YAML does not parse: {message}{suffix}") from None
+
+
+def _load_layer(tree, text: str, defaults: Scenario, where: str) -> Scenario:
+    if tree is None:  # an empty document: nothing differs from the defaults
+        return defaults
+    _check_tree(tree, Scenario, "", where)
     try:
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
-    except Exception as e:  # yaml_load_typed raises RuntimeError/ValueError/yaml errors
+    except Exception as e:  # _check_tree should have caught it; never a traceback
         message = " ".join(str(e).split())
         raise ScenarioError(f"{where}: {message}") from None
+
+
+def _field_types(schema) -> dict | None:
+    """Field name → type of a dataclass or of a Drake config struct (``__fields__``)."""
+    if dc.is_dataclass(schema):
+        return typing.get_type_hints(schema)
+    fields = getattr(schema, "__fields__", None)
+    if fields is None:
+        return None
+    return {f.name: f.type for f in fields}
+
+
+def _show(value) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _converts(node, number_type) -> bool:
+    """Whether ``yaml_load_typed`` turns the YAML scalar ``node`` into a ``number_type``: an int,
+    a float (a whole one for an int) or a string Python parses as one; never a bool."""
+    if isinstance(node, bool):
+        return False
+    if isinstance(node, str):
+        try:
+            number_type(node)
+        except ValueError:
+            return False
+        return True
+    if number_type is float:
+        return isinstance(node, (int, float))
+    return isinstance(node, int) or (isinstance(node, float) and node.is_integer())
+
+
+def _check_tree(node, schema, path: str, where: str) -> None:
+    """Checks the raw YAML ``node`` against ``schema`` the way ``yaml_load_typed`` converts it,
+    so that every mismatch is reported with the dotted path of its field."""
+
+    def fail(problem):
+        raise ScenarioError(f"{path or 'the scenario'}: {problem} (in {where})")
+
+    origin, args = typing.get_origin(schema), typing.get_args(schema)
+    if origin in (typing.Union, types.UnionType):
+        if node is None and type(None) in args:
+            return
+        schema = next(a for a in args if a is not type(None))
+        origin, args = typing.get_origin(schema), typing.get_args(schema)
+    if origin is list:
+        if not isinstance(node, list):
+            fail(f"expected a list, got {_show(node)}")
+        for i, item in enumerate(node):
+            _check_tree(item, args[0], f"{path}[{i}]", where)
+        return
+    if schema in (float, int):
+        if not _converts(node, schema):
+            kind = "a number" if schema is float else "a whole number"
+            fail(f"expected {kind}, got {_show(node)}")
+        return
+    if schema is bool:
+        if not (isinstance(node, bool) or node in ("true", "false")):
+            fail(f"expected true or false, got {_show(node)}")
+        return
+    if schema is str:
+        if not isinstance(node, str):
+            fail(f"expected a name (a string), got {_show(node)}")
+        return
+    fields = _field_types(schema)
+    if fields is None:  # not a type this schema uses: leave it to yaml_load_typed
+        return
+    if not isinstance(node, dict):
+        fail(f"expected a mapping with keys {', '.join(fields)}; got {_show(node)}")
+    for key, value in node.items():
+        sub = f"{path}.{key}" if path else str(key)
+        if key == "_tag":
+            fail(f"unexpected YAML tag {value}")
+        if key not in fields:
+            raise ScenarioError(
+                f"{sub}: unknown key; {path or 'a scenario'} takes {', '.join(fields)} "
+                f"(in {where})")
+        _check_tree(value, fields[key], sub, where)
+
+
+CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+DISCRETE_CONTACT_APPROXIMATIONS = ("", "tamsi", "sap", "similar", "lagged")
+CONTACT_SURFACE_REPRESENTATIONS = ("triangle", "polygon")
 
 
 def validate(s: Scenario) -> None:
@@ -248,7 +372,7 @@ def validate(s: Scenario) -> None:
             f"object.size: a {o.shape} takes {SHAPES[o.shape]} numbers, got {len(o.size)}"
         )
     if min(o.size) <= 0:
-        raise ScenarioError("object.size: every entry must be > 0")
+        raise ScenarioError(f"object.size: every entry must be > 0, got {o.size}")
     hx, hy, hz = o.half_extents()
     lo, hi = HALF_WIDTH_RANGE
     if not (lo - 1e-9 <= min(hx, hy) and max(hx, hy) <= hi + 1e-9):
@@ -262,26 +386,80 @@ def validate(s: Scenario) -> None:
             f"object.size: height {2 * hz:.4f} m is outside the hand's range [{lo}, {hi}] m"
         )
     _positive("object.mass", o.mass)
+    lo, hi = MASS_RANGE
+    if not lo - 1e-9 <= o.mass <= hi + 1e-9:
+        raise ScenarioError(
+            f"object.mass: {o.mass} kg is outside the hand's range [{lo}, {hi}] kg")
     _positive("object.friction", o.friction)
-    _positive("task.duration", s.task.duration)
+    from drake_gait.world import FINGERTIP_FRICTION  # world imports this module
+
+    if o.friction >= 2 * FINGERTIP_FRICTION:
+        raise ScenarioError(
+            f"object.friction: must be < {2 * FINGERTIP_FRICTION} (the fingertips' "
+            f"{FINGERTIP_FRICTION} combined with any object), got {o.friction}")
+
+    _non_negative("task.lift", s.task.lift)
     _positive("task.lift_duration", s.task.lift_duration)
-    if s.controller.object_mass is not None:
-        _positive("controller.object_mass", s.controller.object_mass)
-    _positive("plant.time_step", s.plant.time_step)
+    _positive("task.duration", s.task.duration)
+    _validate_controller(s.controller)
+    a = s.actuator
+    _non_negative("actuator.time_constant", a.time_constant)
+    _non_negative("actuator.torque_sensor_noise", a.torque_sensor_noise)
     for name in ("tactile_force_noise", "tactile_position_noise", "tracker_position_noise",
                  "tracker_angle_noise", "tracker_latency"):
-        if getattr(s.sensors, name) < 0:
-            raise ScenarioError(f"sensors.{name}: must be >= 0")
+        _non_negative(f"sensors.{name}", getattr(s.sensors, name))
     for i, w in enumerate(s.disturbance):
         if len(w.force) != 3:
             raise ScenarioError(f"disturbance[{i}].force: expected 3 numbers, got {len(w.force)}")
         if w.end < w.start:
             raise ScenarioError(f"disturbance[{i}]: ends ({w.end}) before it starts ({w.start})")
+    p = s.plant
+    _positive("plant.time_step", p.time_step)  # the sensors and controllers need a discrete plant
+    _positive("plant.penetration_allowance", p.penetration_allowance)
+    _positive("plant.stiction_tolerance", p.stiction_tolerance)
+    _non_negative("plant.sap_near_rigid_threshold", p.sap_near_rigid_threshold)
+    for name, allowed in (("contact_model", CONTACT_MODELS),
+                          ("discrete_contact_approximation", DISCRETE_CONTACT_APPROXIMATIONS),
+                          ("contact_surface_representation", CONTACT_SURFACE_REPRESENTATIONS)):
+        if getattr(p, name) not in allowed:
+            raise ScenarioError(
+                f"plant.{name}: unknown value {getattr(p, name)!r}; one of {list(allowed)}")
+    if s.seed < 0:
+        raise ScenarioError(f"seed: must be >= 0, got {s.seed}")
+
+
+def _validate_controller(c: ControllerConfig) -> None:
+    if c.object_mass is not None:
+        _positive("controller.object_mass", c.object_mass)
+    _positive("controller.period", c.period)
+    defaults = ControllerConfig()
+    for f in dc.fields(c):
+        value = getattr(c, f.name)
+        if isinstance(value, list):
+            n = len(getattr(defaults, f.name))
+            if len(value) != n:
+                raise ScenarioError(
+                    f"controller.{f.name}: expected {n} numbers, got {len(value)}")
+            if min(value) < 0:
+                raise ScenarioError(f"controller.{f.name}: every entry must be >= 0, got {value}")
+    for name in ("qdot_max", "sigma", "friction", "hold_stiffness"):
+        _positive(f"controller.{name}", getattr(c, name))
+    for name in ("w1", "w2", "min_gait_time", "min_hold_time", "max_gait_time",
+                 "gait_normal_force", "min_normal_force", "torque_kp", "torque_ki",
+                 "torque_kd", "hold_squeeze"):
+        _non_negative(f"controller.{name}", getattr(c, name))
+    if c.pyramid_edges < 3:
+        raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")
 
 
 def _positive(name: str, value: float) -> None:
     if not value > 0:
         raise ScenarioError(f"{name}: must be > 0, got {value}")
+
+
+def _non_negative(name: str, value: float) -> None:
+    if not value >= 0:
+        raise ScenarioError(f"{name}: must be >= 0, got {value}")
 
 
 def _check_finite(node, path: str) -> None:
@@ -292,6 +470,7 @@ def _check_finite(node, path: str) -> None:
     if isinstance(node, list):
         for i, item in enumerate(node):
             _check_finite(item, f"{path}[{i}]")
-    elif dc.is_dataclass(node):
-        for f in dc.fields(node):
-            _check_finite(getattr(node, f.name), f"{path}.{f.name}" if path else f.name)
+        return
+    fields = _field_types(type(node)) if not isinstance(node, (int, float, str)) else None
+    for name in fields or ():
+        _check_finite(getattr(node, name), f"{path}.{name}" if path else name)

@@ -181,10 +181,12 @@ def test_gains_from_config():
     np.testing.assert_array_equal(gains.B, config.B)
     np.testing.assert_array_equal(gains.I, config.I)
     np.testing.assert_array_equal(gains.integral_limit, config.integral_limit)
-    # The scenario's defaults are the paper's §6.2 gains.
+    # The scenario's K^d and B^d are the paper's §6.2 gains; its I^d departs on the force rows
+    # (documented in ControllerConfig.I) and keeps §6.2's torque rows.
     defaults = ImpedanceGains.from_config(ControllerConfig())
-    for name in ("K", "B", "I", "integral_limit"):
+    for name in ("K", "B"):
         np.testing.assert_array_equal(getattr(defaults, name), getattr(ImpedanceGains(), name))
+    np.testing.assert_array_equal(defaults.I[3:], ImpedanceGains().I[3:])
 
 
 def test_velocity_error_is_translational_first():

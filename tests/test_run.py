@@ -13,7 +13,10 @@ from drake_gait.cli import main
 CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
 METRIC_KEYS = {"dropped", "rotation_rad", "lift_m", "max_position_error_m",
                "max_orientation_error_rad", "gait_count", "sim_time_s", "wall_time_s",
-               "realtime_factor", "controller_tick_ms", "solver_failures"}
+               "realtime_factor", "controller_tick_ms", "solver_failures",
+               # beyond DESIGN §4: why and when the run stopped, and each fault with its time
+               "drop_time_s", "stopped", "lp_failures", "qp_failures", "analyzer_faults",
+               "faults"}
 LOG_SHAPES = {"object_pose": 7, "object_pose_desired": 7, "q": 12, "v": 12, "tau": 12,
               "normal_force": 4, "quality": 3}
 
@@ -31,8 +34,9 @@ def test_short_run_writes_every_output(short_run):
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert METRIC_KEYS <= metrics.keys()
-    assert metrics["dropped"] is False
-    assert metrics["sim_time_s"] == pytest.approx(1.5, abs=0.02)
+    assert metrics["dropped"] is False and metrics["stopped"] == "completed"
+    assert metrics["sim_time_s"] == pytest.approx(1.5)
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]  # no temporary files
     log = np.load(out / "log.npz")
     n = len(log["t"])
     assert n > 100

@@ -56,6 +56,13 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["task.duration=.nan"], "task.duration"),
     (["disturbance=[{start: 2, end: 1}]"], "disturbance[0]"),
     (["nokey"], "nokey"),
+    (["object.mass=2"], "object.mass"),
+    (["object.friction=3"], "object.friction"),
+    (["plant.discrete_contact_approximation=fast"], "plant.discrete_contact_approximation"),
+    (["controller.Kv=[1, 1]"], "controller.Kv"),
+    (["controller.pyramid_edges=2"], "controller.pyramid_edges"),
+    (["actuator.time_constant=-1"], "actuator.time_constant"),
+    (["task.lift=-0.01"], "task.lift"),
 ])
 def test_bad_input_names_the_field(overrides, field):
     with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
@@ -72,3 +79,46 @@ def test_unknown_key_in_file_is_named(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(ScenarioError, match="cannot read"):
         load_scenario(tmp_path / "absent.yaml")
+
+
+def test_unknown_and_mistyped_keys_are_named_by_their_full_path(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("controller:\n  Kp: 3\n")
+    with pytest.raises(ScenarioError, match=r"^controller\.Kp: unknown key"):
+        load_scenario(path)
+    path.write_text("disturbance:\n  - {start: 1, end: two}\n")
+    with pytest.raises(ScenarioError, match=r"^disturbance\[0\]\.end: expected a number"):
+        load_scenario(path)
+
+
+def test_yaml_that_does_not_parse_names_the_line(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("object:\n  size: [0.03, 0.10\ntask: {}\n")
+    with pytest.raises(ScenarioError, match="does not parse.*line 3"):
+        load_scenario(path)
+
+
+def test_a_file_that_is_not_text(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n")
+    with pytest.raises(ScenarioError, match="not a UTF-8 text file"):
+        load_scenario(path)
+
+
+def test_an_empty_file_is_the_defaults(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("# nothing differs\n")
+    s, defaults = load_scenario(path), Scenario()
+    for section in ("object", "task", "controller", "sensors", "actuator", "disturbance", "seed"):
+        assert getattr(s, section) == getattr(defaults, section), section
+    assert repr(s.plant) == repr(defaults.plant)  # a Drake struct: equality is identity
+
+
+def test_set_values_are_one_yaml_value_each():
+    # The value cannot smuggle in a second key, and an empty value is YAML's null.
+    with pytest.raises(ScenarioError, match="object.mass"):
+        load_scenario(None, ["object.mass=0.6, shape: box"])
+    s = load_scenario(None, ["controller.object_mass=0.4", "controller.object_mass="])
+    assert s.controller.object_mass is None and s.believed_object_mass() == 0.5
+    s = load_scenario(None, ["plant.time_step=5e-4", "controller.gaits=false"])
+    assert s.plant.time_step == 0.0005 and s.controller.gaits is False

@@ -8,6 +8,8 @@ controller's own forward kinematics. That is what lets the controller work witho
 tactile sensing or the object's shape (DESIGN §1).
 """
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -53,10 +55,13 @@ class TactileSensorArray(LeafSystem):
                  position_noise: float = 0.0, seed: int = 0):
         super().__init__()
         tips = [plant.GetFrameByName(f"finger{k}_tip") for k in range(N_FINGERS)]
-        self._body_index = [f.body().index() for f in tips]
+        self._body_index = [int(f.body().index()) for f in tips]
         self._X_BT = [f.GetFixedPoseInBodyFrame() for f in tips]
         inspector_ids = [plant.GetCollisionGeometriesForBody(f.body()) for f in tips]
-        self._finger_of_geometry = {g: k for k, ids in enumerate(inspector_ids) for g in ids}
+        # Keyed by the ids' integer values: hashing a GeometryId goes through its Python
+        # binding (~1 µs a lookup), an int does not.
+        self._finger_of_geometry = {
+            g.get_value(): k for k, ids in enumerate(inspector_ids) for g in ids}
         self._finger_of_body = {b: k for k, b in enumerate(self._body_index)}
         self._force_noise = force_noise
         self._position_noise = position_noise
@@ -77,51 +82,83 @@ class TactileSensorArray(LeafSystem):
         self.DeclareVectorOutputPort("p_TC", 3 * N_FINGERS, self._calc_p_TC)
 
     def _calc_reading(self, context, value):
-        """Rows [f_n, p_TC] per finger."""
+        """Rows [f_n, p_TC] per finger.
+
+        The controller pulls this every tick, so it is written in plain floats: a numpy call or
+        a RigidTransform operation on a 3-vector costs 0.5–5 µs, a float operation ~0.05 µs,
+        and this sensor needs a few hundred of them (measured: ~250 µs with numpy per
+        3-vector, ~40 µs in floats).
+        """
         results: ContactResults = self.get_input_port(0).Eval(context)
-        poses = self.get_input_port(1).Eval(context)
-        X_WT = [poses[int(b)] @ X_BT for b, X_BT in zip(self._body_index, self._X_BT)]
-        force = np.zeros((N_FINGERS, 3))  # on the fingertip, world frame
-        moment = np.zeros((N_FINGERS, 3))  # force-weighted contact points, for the centroid
-        weight = np.zeros(N_FINGERS)
+        # Per finger: [force on the fingertip (W), force-weighted contact point, weight].
+        sums = [[0.0] * 7 for _ in range(N_FINGERS)]
 
-        def add(k, f_W, p_WC):
-            force[k] += f_W
-            w = np.linalg.norm(f_W)
-            moment[k] += w * p_WC
-            weight[k] += w
+        def add(k, sign, f_W, p_WC):
+            fx, fy, fz = f_W
+            w = math.sqrt(fx * fx + fy * fy + fz * fz)
+            row = sums[k]
+            row[0] += sign * fx
+            row[1] += sign * fy
+            row[2] += sign * fz
+            row[3] += w * p_WC[0]
+            row[4] += w * p_WC[1]
+            row[5] += w * p_WC[2]
+            row[6] += w
 
+        fingers = self._finger_of_geometry
         for i in range(results.num_hydroelastic_contacts()):
             info = results.hydroelastic_contact_info(i)
             surface = info.contact_surface()
-            F = info.F_Ac_W().translational()  # on the body of geometry M
-            for gid, sign in ((surface.id_M(), 1.0), (surface.id_N(), -1.0)):
-                k = self._finger_of_geometry.get(gid)
-                if k is not None:
-                    add(k, sign * F, surface.centroid())
+            k_M = fingers.get(surface.id_M().get_value())
+            k_N = fingers.get(surface.id_N().get_value())
+            if k_M is None and k_N is None:
+                continue
+            F = info.F_Ac_W().translational().tolist()  # on the body of geometry M
+            p = surface.centroid().tolist()
+            if k_M is not None:
+                add(k_M, 1.0, F, p)
+            if k_N is not None:
+                add(k_N, -1.0, F, p)
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
-            F = info.contact_force()  # on body B
-            for b, sign in ((info.bodyA_index(), -1.0), (info.bodyB_index(), 1.0)):
-                k = self._finger_of_body.get(b)
-                if k is not None:
-                    add(k, sign * F, info.contact_point())
+            k_A = self._finger_of_body.get(int(info.bodyA_index()))
+            k_B = self._finger_of_body.get(int(info.bodyB_index()))
+            if k_A is None and k_B is None:
+                continue
+            F = info.contact_force().tolist()  # on body B
+            p = info.contact_point().tolist()
+            if k_A is not None:
+                add(k_A, -1.0, F, p)
+            if k_B is not None:
+                add(k_B, 1.0, F, p)
 
         reading = np.zeros((N_FINGERS, 4))
-        for k in range(N_FINGERS):
-            if weight[k] <= 0.0:
+        poses = None
+        for k, (fx, fy, fz, mx, my, mz, w) in enumerate(sums):
+            if w <= 0.0:
                 continue
-            p_WC = moment[k] / weight[k]
-            p_TC = X_WT[k].inverse() @ p_WC
+            if poses is None:
+                poses = self.get_input_port(1).Eval(context)
+            (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = (
+                poses[self._body_index[k]] @ self._X_BT[k]).GetAsMatrix34().tolist()
+            # p_TC = R_TW (p_WC - p_WT), p_WC the force-weighted centroid of the contacts.
+            dx, dy, dz = mx / w - px, my / w - py, mz / w - pz
+            tx = r00 * dx + r10 * dy + r20 * dz
+            ty = r01 * dx + r11 * dy + r21 * dz
+            tz = r02 * dx + r12 * dy + r22 * dz
             if self._position_noise > 0:
-                p_TC = p_TC + self._rng.normal(0.0, self._position_noise, 3)
-            u_T = p_TC / max(np.linalg.norm(p_TC), 1e-12)
-            # The object pushes the fingertip towards the sphere's centre.
-            f_n = -force[k] @ (X_WT[k].rotation() @ u_T)
+                nx, ny, nz = self._rng.normal(0.0, self._position_noise, 3).tolist()
+                tx, ty, tz = tx + nx, ty + ny, tz + nz
+            scale = 1.0 / max(math.sqrt(tx * tx + ty * ty + tz * tz), 1e-12)
+            ux, uy, uz = tx * scale, ty * scale, tz * scale
+            # The object pushes the fingertip towards the sphere's centre: f_n = -f · (R_WT u_T).
+            f_n = -(fx * (r00 * ux + r01 * uy + r02 * uz)
+                    + fy * (r10 * ux + r11 * uy + r12 * uz)
+                    + fz * (r20 * ux + r21 * uy + r22 * uz))
             if self._force_noise > 0:
                 f_n += self._rng.normal(0.0, self._force_noise)
-            reading[k, 0] = max(f_n, 0.0)
-            reading[k, 1:] = FINGERTIP_RADIUS * u_T
+            reading[k] = (max(f_n, 0.0), FINGERTIP_RADIUS * ux, FINGERTIP_RADIUS * uy,
+                          FINGERTIP_RADIUS * uz)
         value.set_value(reading)
 
     def _eval(self, context):
@@ -139,7 +176,8 @@ class TactileSensorArray(LeafSystem):
 
 def contacts_in_world(hand, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``contact_in_world`` for all four fingertips of an updated ``HandModel``: p_WC and n_W,
-    each (4, 3), from the tactile readings p_TC (12,)."""
-    readings = np.asarray(p_TC).reshape(N_FINGERS, 3)
-    pairs = [contact_in_world(hand.X_WT(k), readings[k]) for k in range(N_FINGERS)]
-    return np.array([p for p, _ in pairs]), np.array([n for _, n in pairs])
+    each (4, 3), from the tactile readings p_TC (12,). The analyzer, the planner and the
+    manipulation controller ask for the same readings in one tick: the hand computes them once
+    (``HandModel.surface_points``); these are copies the caller may change."""
+    p_WC, n_W = hand.surface_points(p_TC)
+    return p_WC.copy(), n_W.copy()
