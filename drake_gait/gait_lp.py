@@ -59,8 +59,10 @@ class GaitLp:
         self._prog = MathematicalProgram()
         self._qdot = self._prog.NewContinuousVariables(3, "qdot")
         self._cost = self._prog.AddLinearCost(np.zeros(3), 0.0, self._qdot)
+        # Two rows: (8c), and optionally a second tangency (the grasp plane, see solve()); an
+        # unused row is all zeros.
         self._equality = self._prog.AddLinearEqualityConstraint(
-            np.zeros((1, 3)), np.zeros(1), self._qdot
+            np.zeros((2, 3)), np.zeros(2), self._qdot
         )
         self._box = self._prog.AddBoundingBoxConstraint(-np.ones(3), np.ones(3), self._qdot)
         # CLP (simplex) returns exact vertices and certifies infeasibility. Of the wheel's other
@@ -69,7 +71,7 @@ class GaitLp:
         # accuracy rests on stopping tolerances (unscaled, it lost 2e-4 of the optimum).
         self._solver = ClpSolver()
         self._result = MathematicalProgramResult()
-        self._zero_rhs = np.zeros(1)
+        self._zero_rhs = np.zeros(2)
         self.failures = 0
 
     @property
@@ -83,6 +85,9 @@ class GaitLp:
         Args:
             g: (3,) Qdot = g . qdot, from quality.quality_rate_gradient (eq. (7)).
             a: (3,) J(q_Ib)^T n_Ib of (8c); any scale (it is normalised), ~0 means no (8c).
+                Or (2, 3): (8c) and a second row that the fingertip velocity must also be
+                orthogonal to (the planner's grasp-plane extension); rows that are ~0 or
+                parallel to an earlier one add nothing.
             qdot_prev: (3,) qdot_des,prev of (8d), the previous tick's command.
             qdot_min, qdot_max: (8b) bounds, scalars or (3,).
             sigma: (8d) bound, scalar or (3,); sigma / T_s bounds the joint acceleration.
@@ -93,32 +98,41 @@ class GaitLp:
             command that stops the finger).
         """
         g = np.asarray(g, dtype=float).reshape(3)
-        a = np.asarray(a, dtype=float).reshape(3)
+        rows = np.asarray(a, dtype=float).reshape(-1, 3)
         qdot_prev = np.asarray(qdot_prev, dtype=float).reshape(3)
         lb = np.maximum(qdot_min, qdot_prev - sigma)
         ub = np.minimum(qdot_max, qdot_prev + sigma)
         # NaN anywhere in the bounds reaches lb or ub; infinite (8b) limits are fine as long
         # as (8d) makes the box finite, which also keeps the LP bounded.
-        if not np.isfinite(np.concatenate((g, a, lb, ub))).all() or (lb > ub).any():
+        if len(rows) > 2 or not np.isfinite(np.concatenate((g, rows.ravel(), lb, ub))).all() \
+                or (lb > ub).any():
             return self._fail(g, qdot_prev)
 
-        a_norm = math.sqrt(a @ a)
-        a_hat = a / a_norm if a_norm > _A_NEGLIGIBLE else np.zeros(3)
-        # Decide exactly, before the solver's tolerances can blur it, whether the hyperplane
-        # meets the box: over the box a_hat . qdot spans [sum min(a_lb, a_ub), sum max(...)].
-        a_lb, a_ub = a_hat * lb, a_hat * ub
-        if np.minimum(a_lb, a_ub).sum() > 0.0 or np.maximum(a_lb, a_ub).sum() < 0.0:
-            return self._fail(g, qdot_prev)
+        basis = orthonormal_rows(rows)
+        # Decide exactly, before the solver's tolerances can blur it, whether the constraint
+        # set meets the box: a plane (one row) by the span of a_hat . qdot over the box, a line
+        # (two rows) by the interval of its parameter inside the box.
+        if len(basis) == 1:
+            a_hat = basis[0]
+            a_lb, a_ub = a_hat * lb, a_hat * ub
+            if np.minimum(a_lb, a_ub).sum() > 0.0 or np.maximum(a_lb, a_ub).sum() < 0.0:
+                return self._fail(g, qdot_prev)
+        elif len(basis) == 2:
+            d = np.cross(basis[0], basis[1])
+            if _line_interval(d, lb, ub) is None:
+                return self._fail(g, qdot_prev)
 
-        # On the hyperplane g . qdot equals g_t . qdot, g_t the part of g tangent to it. The
-        # argmax ignores |g_t|, the solver's absolute optimality tolerances do not: eq. (7)'s
-        # |g| shrinks towards 0 as the finger nears its best contact, and a g nearly normal
-        # to the hyperplane leaves a tiny g_t: unscaled, both stopped at suboptimal vertices.
-        g_t = g - (g @ a_hat) * a_hat
+        # On the constraint set g . qdot equals g_t . qdot, g_t the part of g tangent to it.
+        # The argmax ignores |g_t|, the solver's absolute optimality tolerances do not: eq.
+        # (7)'s |g| shrinks towards 0 as the finger nears its best contact, and a g nearly
+        # normal to the set leaves a tiny g_t: unscaled, both stopped at suboptimal vertices.
+        g_t = g - basis.T @ (basis @ g)
         g_t_norm = math.sqrt(g_t @ g_t)
         cost = -g_t / g_t_norm if g_t_norm > 0.0 else np.zeros(3)
+        A = np.zeros((2, 3))
+        A[: len(basis)] = basis
         self._cost.evaluator().UpdateCoefficients(cost, 0.0)
-        self._equality.evaluator().UpdateCoefficients(a_hat.reshape(1, 3), self._zero_rhs)
+        self._equality.evaluator().UpdateCoefficients(A, self._zero_rhs)
         self._box.evaluator().set_bounds(lb, ub)
         self._solver.Solve(self._prog, None, None, self._result)
         if not self._result.is_success():
@@ -129,11 +143,16 @@ class GaitLp:
         if not ((qdot >= lb - slack) & (qdot <= ub + slack)).all():  # Also false for NaN.
             return self._fail(g, qdot_prev)
         # Within CLP's tolerance a vertex can sit just outside the box or just off the
-        # hyperplane (a box corner within 1e-7 of it); make (8b) and (8d) exact, then (8c).
+        # constraint set (a box corner within 1e-7 of it); make (8b) and (8d) exact, then (8c).
         qdot = np.minimum(np.maximum(qdot, lb), ub)
-        if abs(a_hat @ qdot) > _RESIDUAL_TO_RESTORE:
-            qdot = _restore_equality(qdot, a_hat, lb, ub)
-            if abs(a_hat @ qdot) > _CONSTRAINT_TOL:
+        if len(basis) and np.abs(basis @ qdot).max() > _RESIDUAL_TO_RESTORE:
+            if len(basis) == 1:
+                qdot = _restore_equality(qdot, basis[0], lb, ub)
+            else:
+                d_hat = d / np.linalg.norm(d)
+                s_lo, s_hi = _line_interval(d_hat, lb, ub)
+                qdot = np.clip(d_hat @ qdot, s_lo, s_hi) * d_hat
+            if np.abs(basis @ qdot).max() > _CONSTRAINT_TOL:
                 return self._fail(g, qdot_prev)
         return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
 
@@ -141,6 +160,31 @@ class GaitLp:
         self.failures += 1
         qdot = qdot_prev.copy() if np.isfinite(qdot_prev).all() else np.zeros(3)
         return GaitLpSolution(success=False, qdot_des=qdot, quality_rate=float(g @ qdot))
+
+
+def orthonormal_rows(rows: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (k, 3), k <= 2, of the span of the given constraint rows; rows that
+    are negligible, or (nearly) parallel to an earlier one, add nothing."""
+    basis = []
+    for row in rows:
+        for b in basis:
+            row = row - (b @ row) * b
+        norm = math.sqrt(row @ row)
+        if norm > _A_NEGLIGIBLE and norm > 1e-6 * math.sqrt(sum(r @ r for r in rows)):
+            basis.append(row / norm)
+    return np.array(basis).reshape(-1, 3)
+
+
+def _line_interval(d, lb, ub):
+    """The interval [s_lo, s_hi] of s with lb <= s d <= ub, or None if it is empty."""
+    s_lo, s_hi = -np.inf, np.inf
+    for di, lo, hi in zip(d, lb, ub):
+        if abs(di) > 0.0:
+            a, b = sorted((lo / di, hi / di))
+            s_lo, s_hi = max(s_lo, a), min(s_hi, b)
+        elif lo > 0.0 or hi < 0.0:
+            return None
+    return (s_lo, s_hi) if s_lo <= s_hi else None
 
 
 def _restore_equality(qdot, a_hat, lb, ub):

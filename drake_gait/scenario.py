@@ -97,6 +97,9 @@ class ControllerConfig:
     """(8b): |q̇| ≤ qdot_max (rad/s)."""
     sigma: float = 0.002
     """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s)."""
+    keep_grasp_plane: bool = True
+    """Extension of (8): the gaiting fingertip also moves parallel to the plane of the three
+    holding contacts (FingerGaitPlanner explains why); false is the paper's LP exactly."""
     min_gait_time: float = 0.1
     """Hysteresis: a gait lasts at least this long (s) before it may end..."""
     min_hold_time: float = 0.2

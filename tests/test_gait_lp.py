@@ -229,3 +229,41 @@ def test_warm_sequence_respects_acceleration_bound_every_tick():
     assert len(prog.linear_equality_constraints()) == 1
     assert len(prog.bounding_box_constraints()) == 1
     assert prog.num_vars() == 3
+
+
+def test_two_rows_match_linprog_on_random_instances():
+    """The grasp-plane extension: q̇ orthogonal to two rows, a line through the box."""
+    rng = np.random.default_rng(7)
+    lp = GaitLp()
+    solved = 0
+    for _ in range(200):
+        g, a1, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+        a2 = rng.normal(size=3)
+        # Make the previous command lie on the line sometimes, so many instances are feasible.
+        if rng.random() < 0.7:
+            d = np.cross(a1, a2)
+            qdot_prev = rng.uniform(-0.5, 0.5) * d / np.linalg.norm(d)
+        lb, ub = _box(qdot_prev, qdot_min, qdot_max, sigma)
+        res = linprog(-g, A_eq=np.vstack([a1, a2]), b_eq=[0.0, 0.0],
+                      bounds=list(zip(lb, ub)), method="highs")
+        sol = lp.solve(g, np.vstack([a1, a2]), qdot_prev, qdot_min, qdot_max, sigma)
+        if res.status != 0:
+            assert not sol.success
+            continue
+        solved += 1
+        assert sol.success
+        assert sol.quality_rate == pytest.approx(-res.fun, abs=1e-7)
+        assert np.all(sol.qdot_des >= lb - 1e-9) and np.all(sol.qdot_des <= ub + 1e-9)
+        for a in (a1, a2):
+            assert abs(a @ sol.qdot_des) <= 1e-9 * np.linalg.norm(a)
+    assert solved > 100
+
+
+def test_a_second_row_parallel_to_the_first_adds_nothing():
+    rng = np.random.default_rng(3)
+    g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+    qdot_prev = np.zeros(3)
+    one = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+    two = GaitLp().solve(g, np.vstack([a, -2.0 * a]), qdot_prev, qdot_min, qdot_max, sigma)
+    assert one.success and two.success
+    assert two.quality_rate == pytest.approx(one.quality_rate, abs=1e-9)

@@ -117,7 +117,7 @@ def test_torque_is_the_velocity_force_law_with_gravity(hand, p_TC):
 
 def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC):
     # A small (8b) bound, so that both the box and the rate limit bind within a few ticks.
-    dut, context, cfg = _make(hand, p_TC, qdot_max=0.007)
+    dut, context, cfg = _make(hand, p_TC, qdot_max=0.007, keep_grasp_plane=False)
     rng = np.random.default_rng(1)
     reached_bound = False
     for _ in range(12):
@@ -178,7 +178,7 @@ def test_a_turned_normal_does_not_make_the_lp_infeasible(hand, p_TC):
 
 
 def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypatch):
-    dut, context, cfg = _make(hand, p_TC)
+    dut, context, cfg = _make(hand, p_TC, keep_grasp_plane=False)
     qdot_prev = np.array([0.012, 0.003, 0.010])
     dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
     # Fault injection: the solver fails on every tick.
@@ -233,3 +233,22 @@ def test_changing_breaking_finger_resets_qdot_prev(hand, p_TC):
     _tick(dut, context, cfg.period)
     assert dut.memory(context)["finger"] == 2
     np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
+
+
+def test_grasp_plane_keeps_the_fingertip_parallel_to_the_holding_contacts(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC)
+    assert cfg.keep_grasp_plane
+    for _ in range(20):
+        _tick(dut, context, cfg.period)
+    qdot_des = _out(dut, context, "qdot_des")
+    assert np.abs(qdot_des).max() > 0.01  # it moves
+    J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
+    from drake_gait.systems.quality_analyzer import contact_points
+
+    hand.update(BENCH_POSTURE)
+    p_W, _ = contact_points(hand, p_TC, np.ones(4))
+    p1, p2, p3 = p_W[1:]
+    n_plane = np.cross(p2 - p1, p3 - p1)
+    v = J @ qdot_des
+    assert abs(n @ v) <= 1e-9 * np.linalg.norm(v)  # (8c)
+    assert abs(n_plane @ v) <= 1e-9 * np.linalg.norm(v) * np.linalg.norm(n_plane)

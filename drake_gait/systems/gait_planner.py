@@ -14,7 +14,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_gait import quality
-from drake_gait.gait_lp import GaitLp
+from drake_gait.gait_lp import GaitLp, orthonormal_rows
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import contact_points
@@ -223,15 +223,22 @@ class FingerGaitPlanner(LeafSystem):
             toward = p_static.mean(axis=0) - p_W[k]
             n = toward / max(np.linalg.norm(toward), 1e-12)
         a = J.T @ n
-        # (8d) is measured from the previous command projected onto this tick's (8c): the
-        # tactile normal turns as the fingertip slides, and the previous command, tangent to the
-        # old plane, would otherwise leave the σ-box off the new one (an infeasible LP).
-        a_sq = a @ a
-        if a_sq > 0.0:
-            qdot_prev = qdot_prev - a * (a @ qdot_prev) / a_sq
+        rows = a[None, :]
+        if cfg.keep_grasp_plane:
+            # Extension: the fingertip also moves parallel to the plane of the three holding
+            # contacts. Q_o (2) sees only the projection onto that plane, so without this row
+            # the LP's vertex drifts the fingertip along the plane's normal (down the cylinder,
+            # ~8 mm per gait, measured) until the finger runs out of reach.
+            n_plane = np.cross(p_static[1] - p_static[0], p_static[2] - p_static[0])
+            rows = np.vstack([a, J.T @ n_plane])
+        # (8d) is measured from the previous command projected onto this tick's constraints:
+        # the tactile normal turns as the fingertip slides, and the previous command, tangent
+        # to the old plane, would otherwise leave the σ-box off the new one (an infeasible LP).
+        basis = orthonormal_rows(rows)
+        qdot_prev = qdot_prev - basis.T @ (basis @ qdot_prev)
 
         if touching:
-            sol = self._lp.solve(g, a, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
+            sol = self._lp.solve(g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
             failed = not sol.success
             qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
         else:
