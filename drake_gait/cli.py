@@ -60,10 +60,21 @@ def main(argv=None) -> int:
     run.add_argument("--force", action="store_true",
                      help="write into an --out directory that is not empty (replacing a run "
                           "in it)")
+    ev = sub.add_parser("eval", help="run the acceptance scenarios and judge them against the "
+                                     "targets (exit 1 when one fails)")
+    ev.add_argument("scenarios", nargs="*", help="acceptance scenario files (default: all)")
+    ev.add_argument("--out", type=Path, default=Path("out/eval"), help="where the runs go")
+    ev.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY.PATH=VALUE", help="override a field in every scenario")
+    ev.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
     try:
         args = parser.parse_args(argv)
         if args.command == "run":
             return _run(args)
+        if args.command == "eval":
+            from drake_gait.evaluate import main as evaluate
+
+            return evaluate(args)
     except KeyboardInterrupt as e:  # before the run (or its simulation) started: nothing written
         signum = getattr(e, "signum", signal.SIGINT)
         sys.stderr.write(f"drake-gait: {signal.Signals(signum).name}; stopped before the "

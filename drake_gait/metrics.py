@@ -90,7 +90,9 @@ def compute_metrics(log: dict, lift_duration: float, wall_time_s: float,
         "lift_m": None,
         "max_position_error_m": None,
         "max_orientation_error_rad": None,
+        "max_yaw_rad": None,
         "gait_count": gait_count(log["breaking_finger"]),
+        "gait_quality_rate_positive": None,
         "sim_time_s": float(t[-1] - t[0]) if len(t) else 0.0,
         "wall_time_s": wall_time_s,
         "realtime_factor": None,
@@ -105,7 +107,11 @@ def compute_metrics(log: dict, lift_duration: float, wall_time_s: float,
     if not np.any(after):
         after = np.ones_like(t, dtype=bool)
     yaw = unwrapped_yaw(pose)
+    gaiting = np.asarray(log["breaking_finger"]) >= 0
+    rate = np.asarray(log["quality_rate"])[gaiting]
     metrics.update(
+        max_yaw_rad=float(np.max(yaw - yaw[0])),
+        gait_quality_rate_positive=float(np.mean(rate > 0)) if len(rate) else None,
         rotation_rad=float(yaw[-1] - yaw[0]),
         lift_m=float(pose[-1, 2] - pose[0, 2]),
         max_position_error_m=_max(position_error(pose, desired)[after]),

@@ -295,7 +295,7 @@ def test_drop_by_lost_contact_needs_the_whole_stretch():
 def test_metrics_of_a_run_stopped_at_its_first_sample_are_valid_json():
     t, pose, desired, force = _log(n=1)
     log = {"t": t, "object_pose": pose, "object_pose_desired": desired, "normal_force": force,
-           "breaking_finger": np.array([-1])}
+           "breaking_finger": np.array([-1]), "quality_rate": np.array([np.nan])}
     m = compute_metrics(log, 1.0, 0.5, None, 0)
     assert m["sim_time_s"] == 0.0 and m["dropped"] is False
     empty = {k: v[:0] for k, v in log.items()}
@@ -403,11 +403,16 @@ def test_nan_controller_inputs_are_survived_counted_and_timed(monkeypatch, tmp_p
     qp = _episodes(metrics, "qp_failures")
     assert [e["t"] for e in qp] == [0.5, 0.7]
     assert [e["count"] for e in qp] == [50, 25]
-    lp = _episodes(metrics, "lp_failures")  # the gaiting finger's planner saw the NaN too
-    assert lp and all(0.5 - 1e-9 <= e["t"] and e["t_end"] < 0.6 for e in lp)
     _check_fault_log(metrics, 1.0)
     assert_outputs(tmp_path, recording=False)
     log = np.load(tmp_path / "log.npz")
+    # A gaiting finger's planner sees the NaN too (its failures count), an idle one does not.
+    window = (log["t"] >= 0.5) & (log["t"] < 0.6)
+    lp = _episodes(metrics, "lp_failures")
+    if np.any(log["breaking_finger"][window] >= 0):
+        assert lp and all(0.5 - 1e-9 <= e["t"] and e["t_end"] < 0.6 for e in lp)
+    else:
+        assert not lp
     assert np.isfinite(log["tau"]).all() and np.isfinite(log["q"]).all()
 
 

@@ -79,3 +79,20 @@ def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_gait_metrics_come_from_the_logged_quality_rate():
+    from drake_gait.metrics import compute_metrics
+
+    n = 10
+    t = np.linspace(0.0, 0.9, n)
+    pose = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (n, 1))
+    log = {"t": t, "object_pose": pose, "object_pose_desired": pose.copy(),
+           "normal_force": np.ones((n, 4)),
+           "breaking_finger": np.array([-1, 2, 2, 2, 2, -1, 0, 0, -1, -1]),
+           "quality_rate": np.array([np.nan, 1e-3, 2e-3, -1e-4, 1e-3, np.nan, 1e-3, 0.0,
+                                     np.nan, np.nan])}
+    m = compute_metrics(log, 0.0, 1.0, None, 0)
+    assert m["gait_count"] == 2
+    assert m["gait_quality_rate_positive"] == pytest.approx(4 / 6)
+    assert m["max_yaw_rad"] == pytest.approx(0.0)

@@ -1,0 +1,2 @@
+# An object nobody tuned for: a capsule of radius 2.8 cm, 12 cm tall, 0.6 kg, friction 0.8.
+object: {shape: capsule, size: [0.028, 0.064], mass: 0.6, friction: 0.8}

@@ -1,0 +1,46 @@
+"""`drake-gait eval`: verdicts and the table, on made-up metrics (the runs are too long here)."""
+
+import math
+
+from drake_gait.cli import main
+from drake_gait.evaluate import ACCEPTANCE, PAPER, format_table
+
+GOOD = {"dropped": False, "rotation_rad": 4.2 * math.pi, "max_position_error_m": 0.004,
+        "max_orientation_error_rad": 0.015, "gait_count": 12, "gait_quality_rate_positive": 0.97,
+        "realtime_factor": 2.1, "max_yaw_rad": 13.5}
+
+
+def _verdicts(targets, metrics):
+    return {t.name: t.passed(metrics) for t in targets}
+
+
+def test_paper_targets_pass_and_fail_on_their_numbers():
+    assert all(_verdicts(PAPER, GOOD).values())
+    for key, bad in (("rotation_rad", 3.0 * math.pi), ("max_position_error_m", 0.006),
+                     ("max_orientation_error_rad", 0.03), ("gait_count", 7),
+                     ("gait_quality_rate_positive", 0.9), ("dropped", True)):
+        verdicts = _verdicts(PAPER, {**GOOD, key: bad})
+        assert sum(not ok for ok in verdicts.values()) == 1, key
+    assert not all(_verdicts(PAPER, {**GOOD, "gait_quality_rate_positive": None}).values())
+
+
+def test_no_gaits_contrast_is_a_stall_below_a_quarter_turn():
+    targets = ACCEPTANCE["cylinder_no_gaits.yaml"]
+    assert all(_verdicts(targets, {**GOOD, "max_yaw_rad": 1.4}).values())
+    assert not all(_verdicts(targets, {**GOOD, "max_yaw_rad": 1.7}).values())
+
+
+def test_table_names_each_failed_target():
+    rows = [{"scenario": "cylinder.yaml", "metrics": GOOD,
+             "checks": _verdicts(PAPER, GOOD)},
+            {"scenario": "ellipsoid.yaml", "metrics": {**GOOD, "gait_count": 3},
+             "checks": _verdicts(PAPER, {**GOOD, "gait_count": 3})},
+            {"scenario": "sphere.yaml", "metrics": {"error": "boom"}, "checks": {"ran": False}}]
+    table = format_table(rows).splitlines()
+    assert "PASS" in table[2] and "FAIL: gait_count >= 8" in table[3]
+    assert "did not run: boom" in table[4]
+
+
+def test_unknown_acceptance_scenario_is_bad_input(tmp_path, capsys):
+    assert main(["eval", "nope.yaml", "--out", str(tmp_path)]) == 2
+    assert "nope.yaml" in capsys.readouterr().err
