@@ -109,7 +109,7 @@ def format_table(rows: list[dict]) -> str:
             lines.append(f"{row['scenario']:24} did not run: {m['error']}")
             continue
 
-        def num(key, scale=1.0, fmt="{:.3f}"):
+        def num(key, scale=1.0, fmt="{:.3f}", m=m):
             return "—" if m.get(key) is None else fmt.format(scale * m[key])
 
         failed = [name for name, ok in checks.items() if not ok]
