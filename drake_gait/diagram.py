@@ -146,7 +146,9 @@ def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged):
         "tau": actuator.GetOutputPort("tau"),
         "breaking_finger": breaking,
         "quality": analyzer.GetOutputPort("quality"),
-        "quality_rate": planner.GetOutputPort("quality_rate"),
+        # The Q̇ of the last tick, from the planner's state: logging the feedthrough port
+        # would solve LP (8) again at every log sample, for a value nothing acted on.
+        "quality_rate": planner.GetOutputPort("last_quality_rate"),
     })
     counters = {"lp_failures": (planner, "lp_failures"),
                 "qp_failures": (manipulation, "qp_failures"),

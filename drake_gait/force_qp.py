@@ -22,12 +22,14 @@ fingertip into the object (the direction a finger pushes).
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.solvers import (
     MathematicalProgram,
+    MathematicalProgramResult,
     OsqpSolver,
     SolverOptions,
 )
@@ -42,17 +44,14 @@ __all__ = [
 
 
 _UNIT_Z = np.array([0.0, 0.0, 1.0])
-_NEXT = np.array([1, 2, 0])
-_PREV = np.array([2, 0, 1])
+
+# The pyramids and the grasp map are rebuilt every control tick for four contacts, so they are
+# written in plain floats: each numpy call on a 3-vector costs ~1 µs and the array version of
+# this geometry took ~45 µs a tick (np.cross alone ~20 µs a call), the float version ~15 µs.
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # Row-wise a × b for (N, 3) arrays; np.cross costs ~40 µs per call in axis bookkeeping.
-    return a[:, _NEXT] * b[:, _PREV] - a[:, _PREV] * b[:, _NEXT]
-
-
-def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit tangents t1, t2 (each (N, 3)) with (t1, t2, n) right-handed, for unit rows n.
+def _tangent_basis(n: tuple) -> tuple[tuple, tuple]:
+    """Unit tangents t1, t2 with (t1, t2, n) right-handed, for a unit normal n (floats).
 
     t1 = z × n is horizontal whenever n is not close to vertical, so for the
     side contacts of a grasp t2 is the vertical tangent and two pyramid edges
@@ -62,38 +61,50 @@ def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     bottom face, and the chosen reference is always at least 25° from n, so
     the cross product is never ill-conditioned.
     """
-    t1 = np.zeros_like(n)
-    t1[:, 0], t1[:, 1] = -n[:, 1], n[:, 0]  # z × n
-    near_vertical = np.abs(n[:, 2]) >= 0.9
-    if near_vertical.any():
-        t1[near_vertical] = _cross(np.array([[1.0, 0.0, 0.0]]), n[near_vertical])
-    t1 /= np.sqrt((t1 * t1).sum(axis=1))[:, None]
-    return t1, _cross(n, t1)
+    nx, ny, nz = n
+    t1 = (0.0, -nz, ny) if abs(nz) >= 0.9 else (-ny, nx, 0.0)  # x × n, z × n
+    norm = math.sqrt(t1[0] * t1[0] + t1[1] * t1[1] + t1[2] * t1[2])
+    ax, ay, az = t1[0] / norm, t1[1] / norm, t1[2] / norm
+    return (ax, ay, az), (ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax)
 
 
 @functools.cache
-def _edge_directions(n_edges: int) -> tuple[np.ndarray, np.ndarray]:
+def _edge_directions(n_edges: int) -> tuple[tuple, tuple]:
     """cos and sin of the edge angles 2πk/n_edges (cached: they are per-tick constants)."""
     if n_edges < 3:
         raise ValueError(f"a friction pyramid needs at least 3 edges, got {n_edges}")
     angles = 2.0 * np.pi * np.arange(n_edges) / n_edges
-    return np.cos(angles), np.sin(angles)
+    return tuple(np.cos(angles).tolist()), tuple(np.sin(angles).tolist())
 
 
 def _friction_pyramids(n_W: np.ndarray, mu: np.ndarray, n_edges: int) -> np.ndarray:
     """(N, 3, n_edges): :func:`friction_pyramid` for N normals at once."""
-    n = np.asarray(n_W, dtype=float).reshape(-1, 3)
-    mu = np.asarray(mu, dtype=float).reshape(n.shape[0])
-    norm = np.sqrt((n * n).sum(axis=1))
-    if not (np.isfinite(norm) & (norm >= 1e-9)).all():
+    normals = np.asarray(n_W, dtype=float).reshape(-1, 3).tolist()
+    mus = np.broadcast_to(np.asarray(mu, dtype=float), (len(normals),)).tolist()
+    edges = [_pyramid_edges(n, m, n_edges) for n, m in zip(normals, mus)]
+    # edges[i][k] is edge k of contact i; the pyramid's columns are its edges.
+    return np.array(edges).reshape(len(normals), n_edges, 3).transpose(0, 2, 1)
+
+
+def _pyramid_edges(n_W, mu: float, n_edges: int) -> list:
+    """The n_edges unit edges (float 3-tuples) of one contact's pyramid; ValueError on a
+    non-finite or zero normal or a bad mu."""
+    nx, ny, nz = n_W
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not (math.isfinite(norm) and norm >= 1e-9):
         raise ValueError(f"contact normals must be finite nonzero 3-vectors, got {n_W}")
-    if not (np.isfinite(mu) & (mu >= 0)).all():
+    if not (math.isfinite(mu) and mu >= 0):
         raise ValueError(f"friction coefficients must be finite and >= 0, got {mu}")
+    n = (nx / norm, ny / norm, nz / norm)
+    (ax, ay, az), (bx, by, bz) = _tangent_basis(n)
+    scale = math.sqrt(1.0 + mu * mu)
     cos, sin = _edge_directions(n_edges)
-    n = n / norm[:, None]
-    t1, t2 = _tangent_basis(n)
-    edges = n[:, :, None] + mu[:, None, None] * (t1[:, :, None] * cos + t2[:, :, None] * sin)
-    return edges / np.sqrt(1.0 + mu * mu)[:, None, None]
+    return [
+        ((n[0] + mu * (ax * c + bx * s)) / scale,
+         (n[1] + mu * (ay * c + by * s)) / scale,
+         (n[2] + mu * (az * c + bz * s)) / scale)
+        for c, s in zip(cos, sin)
+    ]
 
 
 def friction_pyramid(n_W: np.ndarray, mu: float, n_edges: int = 4) -> np.ndarray:
@@ -120,19 +131,19 @@ def grasp_map(p_WC: np.ndarray, p_WO: np.ndarray) -> np.ndarray:
     already in W, this is the paper's grasp map with the contact-frame rotations
     folded in.
     """
-    p_WC = np.asarray(p_WC, dtype=float).reshape(-1, 3)
-    p_WO = np.asarray(p_WO, dtype=float).reshape(3)
-    N = p_WC.shape[0]
-    # G[row, i, col] so that the reshape puts finger i's block in columns 3i..3i+2.
-    G = np.zeros((6, N, 3))
-    G[:3] = np.eye(3)[:, None, :]
-    p_OC_W = p_WC - p_WO
-    x, y, z = p_OC_W[:, 0], p_OC_W[:, 1], p_OC_W[:, 2]
+    points = np.asarray(p_WC, dtype=float).reshape(-1, 3).tolist()
+    ox, oy, oz = np.asarray(p_WO, dtype=float).reshape(3).tolist()
     # The torque rows are the skew matrix [p_OC]×, so that [p_OC]× f_i = p_OC × f_i.
-    G[3, :, 1], G[3, :, 2] = -z, y
-    G[4, :, 0], G[4, :, 2] = z, -x
-    G[5, :, 0], G[5, :, 1] = -y, x
-    return G.reshape(6, 3 * N)
+    rows = [[], [], [], [], [], []]
+    for px, py, pz in points:
+        x, y, z = px - ox, py - oy, pz - oz
+        rows[0] += (1.0, 0.0, 0.0)
+        rows[1] += (0.0, 1.0, 0.0)
+        rows[2] += (0.0, 0.0, 1.0)
+        rows[3] += (0.0, -z, y)
+        rows[4] += (z, 0.0, -x)
+        rows[5] += (-y, x, 0.0)
+    return np.array(rows).reshape(6, 3 * len(points))
 
 
 def default_osqp_options() -> SolverOptions:
@@ -273,12 +284,25 @@ class ContactForceQp:
         )
         self._solver = OsqpSolver()
         self._options = default_osqp_options() if solver_options is None else solver_options
+        self._result = MathematicalProgramResult()
+        # λ are the program's first variables: the solution is read as a slice of x.
+        assert self._prog.FindDecisionVariableIndices(self._lam) == list(range(n_lam))
         self._f_prev = np.zeros((self.n_contacts, 3))
         self._lam_prev = np.zeros(n_lam)
         # Scatter indices that put finger i's (3, n_edges) pyramid on B's block diagonal.
         finger, row, edge = np.indices((self.n_contacts, 3, self.n_edges))
         self._B_rows = 3 * finger + row
         self._B_cols = self.n_edges * finger + edge
+        # BᵀB's block diagonal: the flat indices of finger i's (n_edges, n_edges) block.
+        block, r, c = np.indices((self.n_contacts, self.n_edges, self.n_edges))
+        self._BtB_blocks = ((self.n_edges * block + r) * n_lam + self.n_edges * block + c).ravel()
+        self._BtB = np.zeros((n_lam, n_lam))
+        # (12c)'s matrix [G B, I]: the Δ block never changes.
+        self._wrench_A = np.hstack([np.zeros((6, n_lam)), np.eye(6)])
+        # The bounds (12e) and the squeeze rows change only with the active set, μ and f_min:
+        # they are rewritten only when those change.
+        self._bounds_key = None
+        self._ub = np.full(n_lam, np.inf)
 
     @property
     def f_prev(self) -> np.ndarray:
@@ -309,6 +333,12 @@ class ContactForceQp:
         ):
             delta = F_des - G @ f.reshape(-1)
         return ForceQpSolution(False, f, lam, delta)
+
+    @staticmethod
+    def _grasp_map(points, p_O, holding) -> np.ndarray:
+        """G of (12c) with the breaking fingers' columns zeroed, for Δ = F_des - G f."""
+        G = grasp_map(points, p_O)
+        return G if all(holding) else G * np.repeat(holding, 3)[None, :]
 
     def _checked_f_prev(self, f_prev) -> np.ndarray | None:
         if f_prev is None:
@@ -356,23 +386,27 @@ class ContactForceQp:
             if F_des.shape != (6,):
                 raise ValueError(f"F_des must have 6 entries, got {F_des.size}")
             active = np.asarray(active, dtype=bool).reshape(N)
-            p_WO = np.asarray(p_WO, dtype=float).reshape(3)
-            # A breaking finger is out of contact: its tactile point, normal and
-            # friction may be undefined (NaN) and, with λ_i = 0, do not matter.
-            p_WC = np.where(active[:, None], np.asarray(p_WC, dtype=float).reshape(N, 3), p_WO)
-            n_W = np.where(active[:, None], np.asarray(n_W, dtype=float).reshape(N, 3), _UNIT_Z)
-            mu = np.where(active, np.broadcast_to(np.asarray(mu, dtype=float), (N,)), 0.0)
+            # The per-contact geometry is built in floats (see _tangent_basis).
+            holding = active.tolist()
+            p_O = np.asarray(p_WO, dtype=float).reshape(3).tolist()
+            points = np.asarray(p_WC, dtype=float).reshape(N, 3).tolist()
+            normals = np.asarray(n_W, dtype=float).reshape(N, 3).tolist()
+            mu = np.asarray(mu, dtype=float)
+            # (np.broadcast_to costs ~10 µs; a scalar μ, the usual case, needs none.)
+            mus = [float(mu)] * N if mu.ndim == 0 else np.broadcast_to(mu, (N,)).tolist()
+            for i in range(N):
+                if not holding[i]:
+                    # A breaking finger is out of contact: its tactile point, normal and
+                    # friction may be undefined (NaN) and, with λ_i = 0, do not matter.
+                    points[i], normals[i], mus[i] = p_O, (0.0, 0.0, 1.0), 0.0
             f_min = float(f_min)
-            if not (np.all(np.isfinite(p_WC)) and np.all(np.isfinite(p_WO))):
+            if not all(map(math.isfinite, [*p_O, *(x for p in points for x in p)])):
                 raise ValueError("non-finite contact point or object origin")
-            # The paper zeroes the breaking finger's columns of G.
-            G = grasp_map(p_WC, p_WO) * np.repeat(active, 3)[None, :]
-            if not (np.all(np.isfinite(F_des)) and np.isfinite(f_min)):
+            if not (np.isfinite(F_des).all() and math.isfinite(f_min)):
+                G = self._grasp_map(points, p_O, holding)
                 raise ValueError("non-finite F_des or f_min")
             # Rejects non-finite or zero normals and bad mu.
-            pyramids = _friction_pyramids(n_W, mu, n_edges)
-            B = np.zeros((3 * N, N * n_edges))
-            B[self._B_rows, self._B_cols] = pyramids
+            edges = [_pyramid_edges(n, m, n_edges) for n, m in zip(normals, mus)]
         except (ValueError, TypeError):
             return self._failure(F_des, G, f_prev)
 
@@ -380,38 +414,61 @@ class ContactForceQp:
         remember = f_prev is None
         if remember:
             f_prev_flat = self._f_prev.reshape(-1)
-        elif np.all(np.isfinite(f_prev)):
+        elif np.isfinite(f_prev).all():
             f_prev_flat = f_prev.reshape(-1)
         else:
-            return self._failure(F_des, G, f_prev)
+            return self._failure(F_des, self._grasp_map(points, p_O, holding), f_prev)
+
+        # G B column by column, without forming G or B: the force rows of edge k of contact i
+        # are the edge e_ik itself, the torque rows p_OC_i × e_ik (zero for a breaking finger,
+        # whose columns of G the paper zeroes).
+        columns = []
+        ox, oy, oz = p_O
+        for (px, py, pz), pyramid, held in zip(points, edges, holding):
+            x, y, z = px - ox, py - oy, pz - oz
+            columns += [
+                (ex, ey, ez, y * ez - z * ey, z * ex - x * ez, x * ey - y * ex) if held
+                else (0.0,) * 6
+                for ex, ey, ez in pyramid
+            ]
+        GB = np.array(columns).T
+        E = np.array(edges)  # (N, n_edges, 3): B_i = E[i]ᵀ
+        # BᵀB is block diagonal with blocks E_i E_iᵀ; Bᵀ f_prev stacks E_i f_prev_i.
+        self._BtB.flat[self._BtB_blocks] = (E @ E.transpose(0, 2, 1)).ravel()
         self._force_cost.evaluator().UpdateCoefficients(
-            2.0 * (a1 + a2) * (B.T @ B),
-            -2.0 * a2 * (B.T @ f_prev_flat),
+            2.0 * (a1 + a2) * self._BtB,
+            -2.0 * a2 * (E @ f_prev_flat.reshape(N, 3, 1)).ravel(),
             a2 * float(f_prev_flat @ f_prev_flat),
             is_convex=True,
         )
-        self._wrench.evaluator().UpdateCoefficients(np.hstack([G @ B, np.eye(6)]), F_des)
-        ub = np.where(np.repeat(active, n_edges), np.inf, 0.0)
-        self._bounds.evaluator().set_bounds(np.zeros(N * n_edges), ub)
-        # n_i · f_i = n_i · B_i λ_i, and every unit edge of a pyramid about n_i has the
-        # normal component 1 / sqrt(1 + mu_i²).
-        normal_rows = self._finger_rows * (1.0 / np.sqrt(1.0 + mu * mu))[:, None]
-        squeeze_lb = np.where(active & (f_min > 0), f_min, -np.inf)
-        self._squeeze.evaluator().UpdateCoefficients(normal_rows, squeeze_lb, np.full(N, np.inf))
+        self._wrench_A[:, : N * n_edges] = GB
+        self._wrench.evaluator().UpdateCoefficients(self._wrench_A, F_des)
+        key = (active.tobytes(), tuple(mus), f_min)
+        if key != self._bounds_key:
+            mu = np.array(mus)
+            self._ub = np.where(np.repeat(active, n_edges), np.inf, 0.0)
+            self._bounds.evaluator().set_bounds(np.zeros(N * n_edges), self._ub)
+            # n_i · f_i = n_i · B_i λ_i, and every unit edge of a pyramid about n_i has the
+            # normal component 1 / sqrt(1 + mu_i²).
+            normal_rows = self._finger_rows * (1.0 / np.sqrt(1.0 + mu * mu))[:, None]
+            squeeze_lb = np.where(active & (f_min > 0), f_min, -np.inf)
+            self._squeeze.evaluator().UpdateCoefficients(
+                normal_rows, squeeze_lb, np.full(N, np.inf))
+            self._bounds_key = key
+        ub = self._ub
 
         try:
-            result = self._solver.Solve(self._prog, None, self._options)
+            self._solver.Solve(self._prog, None, self._options, self._result)
+            solved = self._result.is_success()
         except RuntimeError:
-            return self._failure(F_des, G, f_prev)
-        if not result.is_success():
-            return self._failure(F_des, G, f_prev)
-        lam = result.GetSolution(self._lam)
-        if not np.all(np.isfinite(lam)):
-            return self._failure(F_des, G, f_prev)
+            solved = False
+        lam = self._result.get_x_val()[: N * n_edges] if solved else None
+        if not solved or not np.isfinite(lam).all():
+            return self._failure(F_des, self._grasp_map(points, p_O, holding), f_prev)
         # ADMM meets bounds only to eps; project so λ >= 0 and inactive λ == 0 hold exactly.
-        lam = np.clip(lam, 0.0, ub)
-        f = (B @ lam).reshape(N, 3)
-        delta = F_des - G @ f.reshape(-1)
+        lam = np.minimum(np.maximum(lam, 0.0), ub)
+        f = (lam.reshape(N, 1, n_edges) @ E).reshape(N, 3)  # f_i = B_i λ_i
+        delta = F_des - self._grasp_map(points, p_O, holding) @ f.reshape(-1)
         if remember:
             self._f_prev = f.copy()
             self._lam_prev = lam.copy()

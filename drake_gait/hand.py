@@ -10,6 +10,8 @@ checked at construction). ``update(q)`` sets the context once per tick; every qu
 and what several systems ask for in one tick (fingertip poses, N(q)) is computed once.
 """
 
+import math
+
 import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -112,18 +114,29 @@ class HandModel:
     def surface_points(self, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For the four fingertip spheres, the point p_WC in the direction of each p_TC (a point
         in that fingertip's frame, any length; ~0 means +x of the frame) and the sphere's
-        outward unit normal n_W there, each (4, 3) in W (read-only, memoised per p_TC)."""
-        p_TC = np.asarray(p_TC, dtype=float).reshape(N_FINGERS, 3)
+        outward unit normal n_W there, each (4, 3) in W (read-only, memoised per p_TC).
+
+        Written in floats: it runs every tick on 3-vectors, where each numpy call costs about
+        as much as the whole per-finger arithmetic."""
+        p_TC = np.asarray(p_TC, dtype=float)
         key, value = self._surface
         p_key = p_TC.tobytes()
         if key == p_key:
             return value
-        norm = np.sqrt((p_TC * p_TC).sum(axis=1))
-        valid = norm > 1e-9
-        u_T = np.where(valid[:, None], p_TC / np.where(valid, norm, 1.0)[:, None], _UNIT_X)
-        p_WT, R_WT = self.fingertip_frames()
-        n_W = (R_WT @ u_T[:, :, None])[:, :, 0]
-        p_WC = p_WT + FINGERTIP_RADIUS * n_W
+        readings = p_TC.reshape(N_FINGERS, 3).tolist()
+        points, normals = [], []
+        for k, (x, y, z) in enumerate(readings):
+            (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = (
+                self.X_WT(k).GetAsMatrix34().tolist())
+            norm = math.sqrt(x * x + y * y + z * z)
+            ux, uy, uz = (x / norm, y / norm, z / norm) if norm > 1e-9 else (1.0, 0.0, 0.0)
+            nx = r00 * ux + r01 * uy + r02 * uz
+            ny = r10 * ux + r11 * uy + r12 * uz
+            nz = r20 * ux + r21 * uy + r22 * uz
+            normals.append((nx, ny, nz))
+            points.append((px + FINGERTIP_RADIUS * nx, py + FINGERTIP_RADIUS * ny,
+                           pz + FINGERTIP_RADIUS * nz))
+        p_WC, n_W = np.array(points), np.array(normals)
         p_WC.flags.writeable = n_W.flags.writeable = False
         self._surface = (p_key, (p_WC, n_W))
         return p_WC, n_W

@@ -45,6 +45,10 @@ __all__ = [
 ]
 
 
+_PAPER_FROM_DRAKE = np.array([3, 4, 5, 0, 1, 2])
+"""Indices that reorder Drake's [rotational; translational] into the paper's order."""
+
+
 def _paper_vector(scale: float, values: tuple[float, ...]) -> np.ndarray:
     return scale * np.array(values, dtype=float)
 
@@ -95,6 +99,13 @@ class ImpedanceGains:
             # Frozen means the arrays must not be mutable through the instance either.
             value.flags.writeable = False
             object.__setattr__(self, name, value)
+        # Per-tick constants of saturate_error and integrate_error, derived once.
+        bound = np.zeros(6)
+        has_gain = self.I > 0
+        bound[has_gain] = self.integral_limit[has_gain] / self.I[has_gain]
+        for name, value in (("_integral_bound", bound), ("_error_floor", -self.error_limit)):
+            value.flags.writeable = False
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_config(cls, config) -> ImpedanceGains:
@@ -106,7 +117,8 @@ class ImpedanceGains:
 
 def saturate_error(e: np.ndarray, gains: ImpedanceGains) -> np.ndarray:
     """The pose error clamped componentwise to ``gains.error_limit``."""
-    return np.clip(e, -gains.error_limit, gains.error_limit)
+    # np.minimum(np.maximum()) is np.clip without its ~4 µs of Python-level dispatch.
+    return np.minimum(np.maximum(e, gains._error_floor), gains.error_limit)
 
 
 def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
@@ -128,12 +140,8 @@ def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
 def velocity_error(V_WO: SpatialVelocity, V_WOd: SpatialVelocity) -> np.ndarray:
     """The velocity error ``ė = ẋ_o - ẋ_des`` of eq. (11), (6,) in W, in the paper's order
     ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``)."""
-    return np.concatenate(
-        [
-            V_WO.translational() - V_WOd.translational(),
-            V_WO.rotational() - V_WOd.rotational(),
-        ]
-    )
+    # SpatialVelocity's coefficients are [w; v]: one subtraction, then the paper's order.
+    return (V_WO.get_coeffs() - V_WOd.get_coeffs())[_PAPER_FROM_DRAKE]
 
 
 def integrate_error(
@@ -145,10 +153,8 @@ def integrate_error(
     whose integral gain is zero contributes nothing, so its integral stays 0.
     """
     integral = np.asarray(integral, dtype=float) + np.asarray(e, dtype=float) * float(dt)
-    bound = np.zeros(6)
-    has_gain = gains.I > 0
-    bound[has_gain] = gains.integral_limit[has_gain] / gains.I[has_gain]
-    return np.clip(integral, -bound, bound)
+    bound = gains._integral_bound
+    return np.minimum(np.maximum(integral, -bound), bound)
 
 
 def impedance_wrench(

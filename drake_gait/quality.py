@@ -10,6 +10,7 @@ Scaling: Q_o and the remaining grasp quality are both *twice* an area (m^2), so 
 triangle compares directly against the four-contact hull.
 """
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -25,10 +26,14 @@ _LIMIT_DISTANCE_FLOOR = 1e-9
 
 def _limits(q, q_min, q_max):
     q = np.asarray(q, dtype=float)
-    q_min = np.broadcast_to(np.asarray(q_min, dtype=float), q.shape)
-    q_max = np.broadcast_to(np.asarray(q_max, dtype=float), q.shape)
+    q_min = np.asarray(q_min, dtype=float)
+    q_max = np.asarray(q_max, dtype=float)
+    if q_min.shape != q.shape:
+        q_min = np.broadcast_to(q_min, q.shape)
+    if q_max.shape != q.shape:
+        q_max = np.broadcast_to(q_max, q.shape)
     q_range = q_max - q_min
-    if np.any(q_range <= 0.0):
+    if (q_range <= 0.0).any():
         raise ValueError("every joint needs q_max > q_min")
     return q, q_min, q_max, q_range
 
@@ -45,7 +50,8 @@ def hand_manipulability(q, q_min, q_max) -> float:
     Works for any array shape (the whole hand (4, 3), one finger (3,), ...); q_min and q_max
     broadcast against q. Zero with every joint at mid-range, -1/8 per joint at a limit.
     """
-    return -0.5 * float(np.sum(_normalized_offset(q, q_min, q_max) ** 2))
+    offset = _normalized_offset(q, q_min, q_max).ravel()
+    return -0.5 * float(offset @ offset)
 
 
 def finger_manipulability(q_f, q_min_f, q_max_f) -> float:
@@ -54,39 +60,67 @@ def finger_manipulability(q_f, q_min_f, q_max_f) -> float:
     As the paper writes it, without eq. (1)'s factor 1/2; it only ranks fingers against each
     other in :func:`choose_breaking_finger`.
     """
-    return -float(np.sum(_normalized_offset(q_f, q_min_f, q_max_f) ** 2))
+    offset = _normalized_offset(q_f, q_min_f, q_max_f).ravel()
+    return -float(offset @ offset)
+
+
+# The triangle geometry below runs several times per control tick on 3-vectors, so it is
+# written in plain floats: each numpy call on a 3-vector costs ~1 µs (np.cross ~20 µs), a float
+# operation ~0.05 µs. Vectors are tuples (x, y, z).
+
+
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _points(p, n: int) -> list:
+    """``n`` points (rows of p) as float tuples."""
+    rows = np.asarray(p, dtype=float).reshape(n, 3).tolist()
+    return [tuple(r) for r in rows]
 
 
 class _Triangle(NamedTuple):
-    p: np.ndarray  # (3, 3) vertices, one per row
-    e: np.ndarray  # (3, 3) e[i] runs from vertex i to vertex i + 1
-    normal: np.ndarray  # (p_1 - p_0) x (p_2 - p_0): vertices are counter-clockwise about it
+    p: list  # three vertices (float tuples)
+    e: list  # e[i] runs from vertex i to vertex i + 1
+    normal: tuple  # (p_1 - p_0) x (p_2 - p_0): vertices are counter-clockwise about it
     two_area: float
     degenerate: bool  # collinear (or coincident) vertices
 
 
 def _static_triangle(p_static) -> _Triangle:
-    p_static = np.asarray(p_static, dtype=float).reshape(3, 3)
-    e = np.roll(p_static, -1, axis=0) - p_static
-    normal = np.cross(e[0], -e[2])
-    two_area = float(np.linalg.norm(normal))
-    longest_sq = float(np.max(np.sum(e**2, axis=1)))
+    return _triangle(_points(p_static, 3))
+
+
+def _triangle(p: list) -> _Triangle:
+    e = [_sub(p[1], p[0]), _sub(p[2], p[1]), _sub(p[0], p[2])]
+    normal = _cross(e[0], _sub(p[2], p[0]))
+    two_area = math.sqrt(_dot(normal, normal))
+    longest_sq = max(_dot(e_i, e_i) for e_i in e)
     degenerate = longest_sq == 0.0 or two_area <= _COLLINEAR_REL_TOL * longest_sq
-    return _Triangle(p_static, e, normal, two_area, degenerate)
+    return _Triangle(p, e, normal, two_area, degenerate)
 
 
-def _segment_quality(p_static, p_free):
+def _segment_quality(p_static: list, p_free: tuple) -> float:
     """Twice the area of hull(segment, p_free) when the static contacts are collinear.
 
     No plane is defined then, so nothing is projected: the hull lies in the plane through the
     segment and p_free, and its doubled area is |segment| * distance(p_free, segment's line).
     """
     pairs = ((0, 1), (1, 2), (2, 0))
-    i, j = max(pairs, key=lambda ij: np.sum((p_static[ij[1]] - p_static[ij[0]]) ** 2))
-    return float(np.linalg.norm(np.cross(p_static[j] - p_static[i], p_free - p_static[i])))
+    i, j = max(pairs, key=lambda ij: _dot(*2 * [_sub(p_static[ij[1]], p_static[ij[0]])]))
+    c = _cross(_sub(p_static[j], p_static[i]), _sub(p_free, p_static[i]))
+    return math.sqrt(_dot(c, c))
 
 
-def _edge_excess(triangle, p_free):
+def _edge_excess(triangle: _Triangle, p_free: tuple):
     """Per-edge doubled area that hull(triangle, x) gains beyond the triangle, and its gradient.
 
     With n the unit normal of the triangle (vertices counter-clockwise about n) and e_i its
@@ -95,11 +129,19 @@ def _edge_excess(triangle, p_free):
     from x exactly when s_i < 0, and the hull then adds the triangle (p_i, p_i+1, x) of doubled
     area -s_i. Because m_i is in-plane, s_i(p_free) = s_i(proj(p_free)): the projection of
     eq. (2) comes for free.
+
+    Returns the summed excess (a float) and its gradient (a float tuple).
     """
-    m = np.cross(triangle.normal / triangle.two_area, triangle.e)
-    s = np.einsum("ij,ij->i", m, p_free - triangle.p)
-    visible = s < 0.0
-    return np.where(visible, -s, 0.0), -m[visible].sum(axis=0)
+    a = triangle.two_area
+    n = (triangle.normal[0] / a, triangle.normal[1] / a, triangle.normal[2] / a)
+    excess, gx, gy, gz = 0.0, 0.0, 0.0, 0.0
+    for p_i, e_i in zip(triangle.p, triangle.e):
+        m = _cross(n, e_i)
+        s_i = _dot(m, _sub(p_free, p_i))
+        if s_i < 0.0:
+            excess -= s_i
+            gx, gy, gz = gx - m[0], gy - m[1], gz - m[2]
+    return excess, (gx, gy, gz)
 
 
 def object_grasp_quality(p_static, p_free) -> float:
@@ -115,11 +157,11 @@ def object_grasp_quality(p_static, p_free) -> float:
     value is then twice the area of hull(their segment, p_free), unprojected, and finite.
     """
     triangle = _static_triangle(p_static)
-    p_free = np.asarray(p_free, dtype=float).reshape(3)
+    (p_free,) = _points(p_free, 1)
     if triangle.degenerate:
         return _segment_quality(triangle.p, p_free)
     excess, _ = _edge_excess(triangle, p_free)
-    return triangle.two_area + float(excess.sum())
+    return triangle.two_area + excess
 
 
 def object_grasp_quality_gradient(p_static, p_free) -> np.ndarray:
@@ -136,8 +178,8 @@ def object_grasp_quality_gradient(p_static, p_free) -> np.ndarray:
     triangle = _static_triangle(p_static)
     if triangle.degenerate:
         return np.zeros(3)
-    _, dQ_o = _edge_excess(triangle, np.asarray(p_free, dtype=float).reshape(3))
-    return dQ_o
+    _, dQ_o = _edge_excess(triangle, _points(p_free, 1)[0])
+    return np.array(dQ_o)
 
 
 def remaining_grasp_quality(p_static) -> float:
@@ -167,16 +209,20 @@ def joint_limit_weights(q_f, q_min_f, q_max_f, q_thres_f) -> np.ndarray:
 
     Requires 0 <= q_thres < (q_max - q_min) / 2, else the band would reach the limits.
     """
-    q, q_min, q_max, q_range = _limits(q_f, q_min_f, q_max_f)
-    q_thres = np.broadcast_to(np.asarray(q_thres_f, dtype=float), q.shape)
+    return _joint_limit_weights(*_limits(q_f, q_min_f, q_max_f), q_thres_f)
+
+
+def _joint_limit_weights(q, q_min, q_max, q_range, q_thres) -> np.ndarray:
+    q_thres = np.asarray(q_thres, dtype=float)
     band_to_limit = 0.5 * q_range - q_thres
-    if np.any(q_thres < 0.0) or np.any(band_to_limit <= 0.0):
+    if (q_thres < 0.0).any() or (band_to_limit <= 0.0).any():
         raise ValueError("need 0 <= q_thres < (q_max - q_min) / 2")
     floor = _LIMIT_DISTANCE_FLOOR * q_range
     offset = q - 0.5 * (q_max + q_min)
     below = np.log(band_to_limit / np.maximum(q - q_min, floor)) + 1.0
     above = np.log(band_to_limit / np.maximum(q_max - q, floor)) + 1.0
-    return np.where(offset < -q_thres, below, np.where(offset > q_thres, above, 1.0))
+    c = np.where(offset < -q_thres, below, np.where(offset > q_thres, above, 1.0))
+    return np.broadcast_to(c, q.shape) if c.shape != q.shape else c
 
 
 def quality_rate_gradient(
@@ -192,9 +238,9 @@ def quality_rate_gradient(
     """
     q, q_min, q_max, q_range = _limits(q_f, q_min_f, q_max_f)
     J_free = np.asarray(J_free, dtype=float).reshape(3, 3)
-    c = joint_limit_weights(q, q_min, q_max, q_thres_f)
+    c = _joint_limit_weights(q, q_min, q_max, q_range, q_thres_f)
     dQ_o = object_grasp_quality_gradient(p_static, p_free)
-    return w1 * (J_free.T @ dQ_o) + w2 * c * (0.5 * (q_max + q_min) - q) / q_range**2
+    return w1 * (dQ_o @ J_free) + w2 * c * (0.5 * (q_max + q_min) - q) / q_range**2
 
 
 def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01) -> int:
@@ -214,12 +260,17 @@ def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01) -> int:
     fingers in static contact.
     """
     q = np.asarray(q, dtype=float).reshape(4, 3)
-    q_min = np.broadcast_to(np.asarray(q_min, dtype=float), q.shape)
-    q_max = np.broadcast_to(np.asarray(q_max, dtype=float), q.shape)
-    p_W = np.asarray(p_W, dtype=float).reshape(4, 3)
+    offset = _normalized_offset(q, q_min, q_max)
+    manipulability = -(offset * offset).sum(axis=1)  # finger_manipulability of each finger
+    p = _points(p_W, 4)
     scores = [
-        w1 * remaining_grasp_quality(np.delete(p_W, k, axis=0))
-        - w2 * finger_manipulability(q[k], q_min[k], q_max[k])
+        w1 * _two_area(*(p[i] for i in range(4) if i != k)) - w2 * manipulability[k]
         for k in range(4)
     ]
     return int(np.argmax(scores))
+
+
+def _two_area(a, b, c) -> float:
+    """Twice the area of the triangle (a, b, c): remaining_grasp_quality of three points."""
+    n = _cross(_sub(b, a), _sub(c, a))
+    return math.sqrt(_dot(n, n))

@@ -54,6 +54,12 @@ def _tick(dut, context, period):
     context.SetTime(context.get_time() + period)
 
 
+def _memory(context):
+    """Every group of the discrete state, copied."""
+    xd = context.get_discrete_state()
+    return [xd.get_vector(i).CopyToVector() for i in range(xd.num_groups())]
+
+
 def _out(dut, context, name):
     value = dut.GetOutputPort(name).Eval(context).copy()
     return value[0] if len(value) == 1 else value
@@ -241,13 +247,15 @@ def test_a_sustained_small_rate_ends_the_gait_after_stop_window(hand, p_TC):
 def test_non_finite_input_keeps_state_and_counts_a_fault(hand, p_TC, bad):
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
     _run_until_mode(dut, context, cfg, GAIT)
-    before = context.get_discrete_state(0).get_value().copy()
+    before = _memory(context)
     outputs = {name: _out(dut, context, name) for name in ("breaking_finger", "mode", "quality")}
     _set(dut, context, **bad)
     for _ in range(round(2 * cfg.min_gait_time / cfg.period)):
         _tick(dut, context, cfg.period)
     for name, value in outputs.items():
         np.testing.assert_array_equal(_out(dut, context, name), value)
-    after = context.get_discrete_state(0).get_value()
-    np.testing.assert_array_equal(after[:-1], before[:-1])
+    # Only the fault counter moved: every other group of the state is as it was.
+    after = _memory(context)
+    changed = [i for i, (b, a) in enumerate(zip(before, after)) if not np.array_equal(b, a)]
+    assert len(changed) == 1 and after[changed[0]][0] == _out(dut, context, "faults")
     assert _out(dut, context, "faults") == round(2 * cfg.min_gait_time / cfg.period)

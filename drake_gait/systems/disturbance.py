@@ -34,16 +34,24 @@ class ObjectDisturbance(LeafSystem):
         super().__init__()
         self._body_index = body_index
         self._windows = list(windows)
+        # The plant reads this every step; the force only takes a few values (one per overlap
+        # of windows), so each is built once: constructing the force costs ~15 µs a step.
+        self._pushes = {}
         self.DeclareAbstractOutputPort(
             "applied_spatial_force",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc,
+            prerequisites_of_calc={self.time_ticket()},
         )
 
     def _calc(self, context, output):
-        push = ExternallyAppliedSpatialForce()
-        push.body_index = self._body_index
-        push.p_BoBq_B = np.zeros(3)
-        push.F_Bq_W = SpatialForce(tau=np.zeros(3), f=disturbance_force(context.get_time(),
-                                                                        self._windows))
-        output.set_value([push])
+        f = disturbance_force(context.get_time(), self._windows)
+        key = f.tobytes()
+        pushes = self._pushes.get(key)
+        if pushes is None:
+            push = ExternallyAppliedSpatialForce()
+            push.body_index = self._body_index
+            push.p_BoBq_B = np.zeros(3)
+            push.F_Bq_W = SpatialForce(tau=np.zeros(3), f=f)
+            pushes = self._pushes[key] = [push]
+        output.set_value(pushes)

@@ -20,12 +20,13 @@ from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.timing import TickTimer
 
-# Discrete state layout: [qdot_des_prev (3), finger, n_W (3), lp_failures].
+# Layout of the memory group of the discrete state: [qdot_des_prev (3), finger, n_W (3)]. The
+# failure count and the last tick's Q̇ are groups of their own, exported as state output ports
+# (no Python runs to read them: the run's monitor reads the count after every plant step).
 _QDOT = slice(0, 3)
 _FINGER = 3
 _NORMAL = slice(4, 7)
-_FAILURES = 7
-_STATE_SIZE = 8
+_STATE_SIZE = 7
 
 
 class PlannerTick(NamedTuple):
@@ -47,6 +48,14 @@ class PlannerTick(NamedTuple):
 
 def _idle_tick() -> PlannerTick:
     return PlannerTick(np.zeros(N_FINGERS * N_JOINTS), np.zeros(3), np.nan, -1, np.zeros(3), False)
+
+
+_IDLE = _idle_tick()
+"""The tick of every control period in which all four fingers hold (read-only, shared)."""
+for _array in (_IDLE.tau, _IDLE.qdot_des, _IDLE.n_W):
+    _array.flags.writeable = False
+_IDLE_MEMORY = np.array([0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+"""The memory group after an idle tick (no finger, q̇_prev and n_W zero)."""
 
 
 class FingerGaitPlanner(LeafSystem):
@@ -92,12 +101,15 @@ class FingerGaitPlanner(LeafSystem):
         - tau
         - qdot_des
         - quality_rate
+        - last_quality_rate
         - lp_failures
 
     Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
     ``p_TC`` (12) the tactile contact locations in the fingertip frames; ``breaking_finger``
     (1) I_b from the analyzer, −1 when none. ``tau`` (12) N·m; ``qdot_des`` (3) rad/s;
-    ``quality_rate`` (1) g·q̇_des; ``lp_failures`` (1) failed ticks so far.
+    ``quality_rate`` (1) g·q̇_des; ``last_quality_rate`` (1) the Q̇ of the last tick, held until
+    the next (what a log should record: the value the analyzer acted on, without planning again
+    at the logger's time); ``lp_failures`` (1) failed ticks so far.
     """
 
     def __init__(self, hand: HandModel, config: ControllerConfig, timer: TickTimer | None = None):
@@ -109,6 +121,7 @@ class FingerGaitPlanner(LeafSystem):
         self._Kf = np.broadcast_to(np.asarray(config.Kf, dtype=float), (N_JOINTS,))
         self._lp = GaitLp()
         n_q = N_FINGERS * N_JOINTS
+        self._others = [[i for i in range(N_FINGERS) if i != k] for k in range(N_FINGERS)]
 
         self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * n_q)
         self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
@@ -119,6 +132,8 @@ class FingerGaitPlanner(LeafSystem):
         x0 = np.zeros(_STATE_SIZE)
         x0[_FINGER] = -1.0
         self._state_index = self.DeclareDiscreteState(BasicVector(x0))
+        self._last_rate = self.DeclareDiscreteState([np.nan])
+        self._failures = self.DeclareDiscreteState([0.0])
         self._tick = self.DeclareCacheEntry(
             description="planner_tick",
             value_producer=ValueProducer(
@@ -136,9 +151,8 @@ class FingerGaitPlanner(LeafSystem):
         self.DeclareVectorOutputPort(
             "quality_rate", 1, self._calc_quality_rate, prerequisites_of_calc=from_tick
         )
-        self.DeclareVectorOutputPort(
-            "lp_failures", 1, self._calc_lp_failures, prerequisites_of_calc={self.xd_ticket()}
-        )
+        self.DeclareStateOutputPort("last_quality_rate", self._last_rate)
+        self.DeclareStateOutputPort("lp_failures", self._failures)
 
     def set_memory(self, context, qdot_prev=None, finger=None, n_W=None, lp_failures=None):
         """Overwrites parts of the planner's memory in ``context`` (tests, benchmarks)."""
@@ -149,9 +163,9 @@ class FingerGaitPlanner(LeafSystem):
             x[_FINGER] = finger
         if n_W is not None:
             x[_NORMAL] = n_W
-        if lp_failures is not None:
-            x[_FAILURES] = lp_failures
         context.SetDiscreteState(self._state_index, x)
+        if lp_failures is not None:
+            context.SetDiscreteState(self._failures, [float(lp_failures)])
 
     def memory(self, context) -> dict:
         """The stored q̇_prev, finger, n_W and failure count, by name."""
@@ -160,7 +174,7 @@ class FingerGaitPlanner(LeafSystem):
             "qdot_prev": x[_QDOT].copy(),
             "finger": int(x[_FINGER]),
             "n_W": x[_NORMAL].copy(),
-            "lp_failures": int(x[_FAILURES]),
+            "lp_failures": int(context.get_discrete_state(self._failures).GetAtIndex(0)),
         }
 
     def _measure(self, context):
@@ -170,13 +184,12 @@ class FingerGaitPlanner(LeafSystem):
         return context.get_discrete_state(self._state_index).get_value()
 
     def _calc_tick(self, context, value):
-        with self._measure(context):
-            value.set_value(self._plan(context))
+        value.set_value(self._plan(context))
 
     def _plan(self, context) -> PlannerTick:
         (b,) = self._breaking_finger.Eval(context)
         if not (np.isfinite(b) and 0 <= round(b) < N_FINGERS):
-            return _idle_tick()
+            return _IDLE
         k = int(round(b))
         x = self._state(context)
         same_finger = int(x[_FINGER]) == k
@@ -202,7 +215,7 @@ class FingerGaitPlanner(LeafSystem):
         touching = in_contact[k] > 0.5
         p_TQ = p_TC[3 * k : 3 * k + 3] if touching else np.zeros(3)
         J = hand.jacobian(k, p_TQ)
-        p_static = np.delete(p_W, k, axis=0)
+        p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call
         q_min, q_max = hand.q_min[s], hand.q_max[s]
         g = quality.quality_rate_gradient(
             p_static,
@@ -264,25 +277,23 @@ class FingerGaitPlanner(LeafSystem):
     def _update(self, context, discrete_state):
         with self._measure(context):
             tick = self._tick.Eval(context)
-            x = self._state(context).copy()
+            if tick is _IDLE and np.array_equal(self._state(context), _IDLE_MEMORY):
+                return  # all four hold, as at the last tick: the memory stays as it is
+            x = np.empty(_STATE_SIZE)
             x[_QDOT] = tick.qdot_des
             x[_FINGER] = tick.finger
             x[_NORMAL] = tick.n_W
-            x[_FAILURES] += float(tick.failed)
             discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
+            discrete_state.get_mutable_vector(self._last_rate).SetAtIndex(0, tick.quality_rate)
+            if tick.failed:
+                failures = context.get_discrete_state(self._failures).GetAtIndex(0)
+                discrete_state.get_mutable_vector(self._failures).SetAtIndex(0, failures + 1.0)
 
     def _calc_tau(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._tick.Eval(context).tau)
+        output.SetFromVector(self._tick.Eval(context).tau)
 
     def _calc_qdot_des(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._tick.Eval(context).qdot_des)
+        output.SetFromVector(self._tick.Eval(context).qdot_des)
 
     def _calc_quality_rate(self, context, output):
-        with self._measure(context):
-            output.SetAtIndex(0, self._tick.Eval(context).quality_rate)
-
-    def _calc_lp_failures(self, context, output):
-        with self._measure(context):
-            output.SetAtIndex(0, self._state(context)[_FAILURES])
+        output.SetAtIndex(0, self._tick.Eval(context).quality_rate)

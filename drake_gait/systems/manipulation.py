@@ -57,10 +57,26 @@ class _Tick:
             False,
         )
 
+    def memory(self) -> np.ndarray:
+        """The next discrete memory, in the layout of _MEMORY."""
+        return np.concatenate(
+            (self.integral, self.f.reshape(-1), self.last_normal.reshape(-1), self.tau, self.F_des)
+        )
+
+
+# Layout of the memory group: ∫e, f* (f_prev of the next tick), the last sensed normals, τ and
+# F_des of the last good tick.
+_INTEGRAL = slice(0, 6)
+_F_PREV = slice(6, 18)
+_LAST_NORMAL = slice(18, 30)
+_TAU_PREV = slice(30, 42)
+_F_DES_PREV = slice(42, 48)
+_MEMORY_SIZE = 48
+
 
 def _all_finite(*arrays) -> bool:
-    # One isfinite over the lot: a per-array np.all costs ~5 µs each.
-    return bool(np.isfinite(np.concatenate([np.ravel(a) for a in arrays])).all())
+    # One isfinite over the lot: a per-array np.all costs ~5 µs each (and np.ravel ~1 µs).
+    return bool(np.isfinite(np.concatenate([a.reshape(-1) for a in arrays])).all())
 
 
 class ManipulationController(LeafSystem):
@@ -142,12 +158,10 @@ class ManipulationController(LeafSystem):
             "A_WOd", AbstractValue.Make(SpatialAcceleration())
         )
 
-        self._integral = self.DeclareDiscreteState(6)
-        self._f_prev = self.DeclareDiscreteState(3 * N_FINGERS)
+        # The tick-to-tick memory is one state group (one write per tick, not six), laid out
+        # by _MEMORY; the failure count is its own group, exported as the qp_failures port.
+        self._memory = self.DeclareDiscreteState(_MEMORY_SIZE)
         self._failures = self.DeclareDiscreteState(1)
-        self._last_normal = self.DeclareDiscreteState(3 * N_FINGERS)
-        self._tau_prev = self.DeclareDiscreteState(N_Q)
-        self._F_des_prev = self.DeclareDiscreteState(6)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
         self._tick = self.DeclareCacheEntry(
@@ -160,78 +174,68 @@ class ManipulationController(LeafSystem):
         self.DeclareVectorOutputPort("tau", N_Q, self._calc_tau)
         self.DeclareVectorOutputPort("F_des", 6, self._calc_F_des)
         self.DeclareVectorOutputPort("f", 3 * N_FINGERS, self._calc_f)
-        self.DeclareVectorOutputPort(
-            "qp_failures", 1, self._calc_failures, prerequisites_of_calc={self.xd_ticket()}
-        )
+        self.DeclareStateOutputPort("qp_failures", self._failures)
 
     def _measure(self, context):
         return self._timer.measure(context) if self._timer else contextlib.nullcontext()
-
-    def _state(self, context, group: int) -> np.ndarray:
-        return context.get_discrete_state(group).value()
 
     def _calc_tick(self, context, value):
         with self._measure(context):
             value.set_value(self._compute(context))
 
     def _compute(self, context) -> _Tick:
-        integral = self._state(context, self._integral)
-        f_prev = self._state(context, self._f_prev).reshape(N_FINGERS, 3)
-        last_normal = self._state(context, self._last_normal).reshape(N_FINGERS, 3)
-        F_des_prev = self._state(context, self._F_des_prev)
+        memory = context.get_discrete_state(self._memory).value()
+        integral = memory[_INTEGRAL]
+        f_prev = memory[_F_PREV].reshape(N_FINGERS, 3)
+        last_normal = memory[_LAST_NORMAL].reshape(N_FINGERS, 3)
+        F_des_prev = memory[_F_DES_PREV]
 
         x = self._hand_state.Eval(context)
         contact_reading = self._in_contact.Eval(context)
         p_TC = self._p_TC.Eval(context).reshape(N_FINGERS, 3)
-        breaking = self._breaking.Eval(context)[0]
+        breaking = self._breaking.Eval(context)
         if not _all_finite(x, contact_reading, p_TC, breaking):
             # Without trustworthy encoders or tactile readings no new torque can be computed.
             return _Tick(
-                self._state(context, self._tau_prev).copy(),
+                memory[_TAU_PREV].copy(),
                 F_des_prev.copy(),
                 f_prev.copy(),
                 integral.copy(),
                 last_normal.copy(),
                 True,
             )
-        I_b = int(round(breaking))
-        holding = np.arange(N_FINGERS) != I_b
+        I_b = int(round(breaking[0]))
         in_contact = contact_reading > 0.5
-        active = in_contact & holding
+        active = in_contact.copy()
+        if 0 <= I_b < N_FINGERS:
+            active[I_b] = False
 
         hand = self._hand
         hand.update(x[:N_Q])
-        p_WC, n_W = contacts_in_world(hand, p_TC)
+        p_WC, n_W = hand.surface_points(p_TC)  # as tactile.contacts_in_world, read-only
 
         X_WO = self._X_WO.Eval(context)
         V_WO = self._V_WO.Eval(context)
         X_WOd = self._X_WOd.Eval(context)
         V_WOd = self._V_WOd.Eval(context)
-        A_WOd = self._A_WOd.Eval(context)
-        a_WOd = A_WOd.translational()
-        object_ok = _all_finite(
-            X_WO.GetAsMatrix34(),
-            V_WO.get_coeffs(),
-            X_WOd.GetAsMatrix34(),
-            V_WOd.get_coeffs(),
-            a_WOd,
-        )
+        a_WOd = self._A_WOd.Eval(context).translational()
+        # Every entry of both poses and twists reaches e or ė (the rotation error through its
+        # quaternion), so a non-finite input shows there: checking e, ė costs one call where
+        # checking the four inputs costs four conversions.
+        e = pose_error(X_WO, X_WOd)
+        e_dot = velocity_error(V_WO, V_WOd)
+        object_ok = _all_finite(e, e_dot, a_WOd)
+        p_WO = None
         if object_ok:
-            e = saturate_error(pose_error(X_WO, X_WOd), self._gains)
-            e_dot = velocity_error(V_WO, V_WOd)
+            p_WO = X_WO.translation()
+            e = saturate_error(e, self._gains)
             integral_new = integrate_error(integral, e, self._period, self._gains)
             F_des = impedance_wrench(
                 e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
             )
             c = self._config
             solution = self._qp.solve(
-                F_des,
-                p_WC,
-                n_W,
-                X_WO.translation(),
-                c.friction,
-                active,
-                f_min=c.min_normal_force,
+                F_des, p_WC, n_W, p_WO, c.friction, active, f_min=c.min_normal_force,
                 f_prev=f_prev,
             )
             f, fault = solution.f, not solution.success
@@ -239,24 +243,21 @@ class ManipulationController(LeafSystem):
             integral_new, F_des, f, fault = integral.copy(), F_des_prev.copy(), f_prev.copy(), True
 
         # Where a holding finger that lost its contact should push to close again.
-        p_WO = X_WO.translation() if object_ok else None
         last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
-        tau = np.zeros(N_Q)
         N = hand.gravity_compensation()
+        tau = N.copy()
         for k in range(N_FINGERS):
-            if not holding[k]:
-                continue  # the breaking finger: the planner's torque replaces this one
-            s = finger_slice(k)
-            if active[k]:
-                tau[s] = hand.jacobian(k, p_TC[k]).T @ f[k] + N[s]
-                continue
-            n = self._closing_direction(k, last_normal[k], p_WO)
-            if n is None:
-                tau[s] = N[s]
-                continue
-            R_WT = hand.X_WT(k).rotation()
-            p_TQ = FINGERTIP_RADIUS * (R_WT.inverse() @ n)  # the sphere's point facing n
-            tau[s] = hand.jacobian(k, p_TQ).T @ (self._config.gait_normal_force * n) + N[s]
+            s = slice(N_JOINTS * k, N_JOINTS * (k + 1))
+            if k == I_b:
+                tau[s] = 0.0  # the breaking finger: the planner's torque replaces this one
+            elif active[k]:
+                tau[s] += f[k] @ hand.jacobian(k, p_TC[k])  # J_kᵀ f*_k
+            else:
+                n = self._closing_direction(k, last_normal[k], p_WO)
+                if n is not None:
+                    R_WT = hand.fingertip_frames()[1][k]
+                    p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
+                    tau[s] += (self._config.gait_normal_force * n) @ hand.jacobian(k, p_TQ)
         return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault)
 
     def _closing_direction(self, k: int, last_normal: np.ndarray, p_WO) -> np.ndarray | None:
@@ -272,15 +273,10 @@ class ManipulationController(LeafSystem):
     def _update(self, context, discrete_state):
         with self._measure(context):
             tick: _Tick = self._tick.Eval(context)
-            discrete_state.get_mutable_vector(self._integral).SetFromVector(tick.integral)
-            discrete_state.get_mutable_vector(self._f_prev).SetFromVector(tick.f.reshape(-1))
-            failures = self._state(context, self._failures)[0] + (1.0 if tick.fault else 0.0)
-            discrete_state.get_mutable_vector(self._failures).SetFromVector([failures])
-            discrete_state.get_mutable_vector(self._last_normal).SetFromVector(
-                tick.last_normal.reshape(-1)
-            )
-            discrete_state.get_mutable_vector(self._tau_prev).SetFromVector(tick.tau)
-            discrete_state.get_mutable_vector(self._F_des_prev).SetFromVector(tick.F_des)
+            discrete_state.get_mutable_vector(self._memory).SetFromVector(tick.memory())
+            if tick.fault:
+                failures = context.get_discrete_state(self._failures).GetAtIndex(0)
+                discrete_state.get_mutable_vector(self._failures).SetAtIndex(0, failures + 1.0)
         return EventStatus.Succeeded()
 
     def _calc_tau(self, context, output):
@@ -294,7 +290,3 @@ class ManipulationController(LeafSystem):
     def _calc_f(self, context, output):
         with self._measure(context):
             output.SetFromVector(self._tick.Eval(context).f.reshape(-1))
-
-    def _calc_failures(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._state(context, self._failures))

@@ -14,7 +14,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_gait.scenario import SensorConfig
 
@@ -42,7 +42,8 @@ class ObjectTracker(LeafSystem):
     ``object_body`` (from the plant's ``body_poses`` and ``body_spatial_velocities`` outputs) into
     a history of ``n = round(tracker_latency / h)`` samples, so the outputs at time t are the
     object's state at ``t - n h`` (latency rounded to whole plant steps). With ``n = 0`` the
-    outputs pass the current inputs through.
+    outputs pass the current inputs through, and without noise as well the system declares no
+    per-step update at all (there would be nothing to store).
 
     The pose output carries Gaussian noise drawn once per sample (in the update, from a numpy
     Generator seeded by ``seed``): a position offset with standard deviation
@@ -103,21 +104,34 @@ class ObjectTracker(LeafSystem):
         initial = np.zeros(self._n_delay * _SAMPLE_SIZE + _NOISE_SIZE + 1)
         initial[3 : self._n_delay * _SAMPLE_SIZE : _SAMPLE_SIZE] = 1.0  # identity quaternions
         self._state = self.DeclareDiscreteState(initial)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._time_step, 0.0, self._sample)
+        if self._n_delay > 0 or self._sigma_p > 0 or self._sigma_angle > 0:
+            # Without latency or noise there is nothing to sample: the outputs pass the inputs
+            # through, and an update per plant step (a Python call, ~10 µs) would change nothing.
+            self.DeclarePeriodicDiscreteUpdateEvent(self._time_step, 0.0, self._sample)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         # Not time: the outputs change only with the state or (unfilled, or n = 0) the inputs.
         depends_on = {self.xd_ticket(), self.all_input_ports_ticket()}
+        # Both outputs read one evaluation of the report (the inputs are whole-plant lists, ~7 µs
+        # each to fetch).
+        self._report = self.DeclareCacheEntry(
+            description="report",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make((RigidTransform(), SpatialVelocity())).Clone,
+                calc=self._calc_report,
+            ),
+            prerequisites_of_calc=depends_on,
+        )
         self.DeclareAbstractOutputPort(
             "X_WO",
             lambda: AbstractValue.Make(RigidTransform()),
             self._calc_pose,
-            prerequisites_of_calc=depends_on,
+            prerequisites_of_calc={self._report.ticket()},
         )
         self.DeclareAbstractOutputPort(
             "V_WO",
             lambda: AbstractValue.Make(SpatialVelocity()),
             self._calc_velocity,
-            prerequisites_of_calc=depends_on,
+            prerequisites_of_calc={self._report.ticket()},
         )
 
     @property
@@ -159,25 +173,33 @@ class ObjectTracker(LeafSystem):
         discrete_state.get_mutable_vector(self._state).SetFromVector(new)
         return EventStatus.Succeeded()
 
-    def _reported(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """The (true) sample the outputs report now, and the noise to put on its pose."""
+    def _calc_report(self, context, value):
+        """X_WO and V_WO as reported now: the (delayed) true sample, the pose with its noise."""
         x = context.get_discrete_state(self._state).value()
-        if not x[-1]:
-            return self._true_sample(context), np.zeros(_NOISE_SIZE)
         n = self._n_delay * _SAMPLE_SIZE
-        sample = self._true_sample(context) if n == 0 else x[n - _SAMPLE_SIZE : n]
-        return sample, x[n:-1]
+        if not x[-1] or n == 0:
+            # The current truth, exactly as the plant reports it.
+            X_WO = self._poses.Eval(context)[self._body]
+            V_WO = self._velocities.Eval(context)[self._body]
+        else:
+            sample = x[n - _SAMPLE_SIZE : n]
+            quaternion = sample[3:7]
+            X_WO = RigidTransform(
+                RotationMatrix(Quaternion(quaternion / np.linalg.norm(quaternion))), sample[:3]
+            )
+            V_WO = SpatialVelocity(w=sample[7:10], v=sample[10:13])
+        noise = x[n:-1] if x[-1] else None
+        if noise is not None and noise.any():
+            R_WO = X_WO.rotation()
+            theta = noise[3:]
+            angle = np.linalg.norm(theta)
+            if angle > 0:
+                R_WO = RotationMatrix(AngleAxis(angle, theta / angle)).multiply(R_WO)
+            X_WO = RigidTransform(R_WO, X_WO.translation() + noise[:3])
+        value.set_value((X_WO, V_WO))
 
     def _calc_pose(self, context, output):
-        sample, noise = self._reported(context)
-        quaternion = sample[3:7]
-        R_WO = RotationMatrix(Quaternion(quaternion / np.linalg.norm(quaternion)))
-        theta = noise[3:]
-        angle = np.linalg.norm(theta)
-        if angle > 0:
-            R_WO = RotationMatrix(AngleAxis(angle, theta / angle)).multiply(R_WO)
-        output.set_value(RigidTransform(R_WO, sample[:3] + noise[:3]))
+        output.set_value(self._report.Eval(context)[0])
 
     def _calc_velocity(self, context, output):
-        sample, _ = self._reported(context)
-        output.set_value(SpatialVelocity(w=sample[7:10], v=sample[10:13]))
+        output.set_value(self._report.Eval(context)[1])

@@ -7,10 +7,10 @@ tactile sensors and the planner's optimal Q̇: nothing about the object (DESIGN 
 """
 
 import contextlib
+import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 from drake_gait import quality
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
@@ -41,8 +41,9 @@ def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
     the normal) of one that is not. Without a reading there is no contact point; the sphere's
     centre is where the fingertip is, within its radius."""
     p_W, n_W = contacts_in_world(hand, p_TC)
-    for k in np.flatnonzero(np.asarray(in_contact) <= 0.5):
-        p_W[k] = hand.X_WT(k).translation()
+    free = np.asarray(in_contact) <= 0.5
+    if free.any():
+        p_W[free] = hand.fingertip_frames()[0][free]
     return p_W, n_W
 
 
@@ -75,9 +76,12 @@ class GraspQualityAnalyzer(LeafSystem):
     the gait it just started; and a band on Q would need a scale that differs per object.
 
     All outputs come from the discrete state (the previous tick's result): none has direct
-    feedthrough, which breaks the analyzer → planner → analyzer loop. Before the first tick
-    the quality is NaN. A tick with a non-finite input (±inf Q̇ included; a NaN Q̇ only means
-    "no plan") keeps the previous state and counts a fault.
+    feedthrough, which breaks the analyzer → planner → analyzer loop. Each output is a state
+    group of its own, exported with DeclareStateOutputPort, so reading one runs no Python (the
+    planner, the controller and the mux read I_b every tick, the run's monitor the fault count
+    after every plant step). Before the first tick the quality is NaN. A tick with a non-finite
+    input (±inf Q̇ included; a NaN Q̇ only means "no plan") keeps the previous state and
+    counts a fault.
 
     .. pydrake_system::
 
@@ -116,6 +120,10 @@ class GraspQualityAnalyzer(LeafSystem):
         self._gaits = gaits and config.gaits
         self._firm_contact_force = firm_contact_force
         n_q = N_FINGERS * N_JOINTS
+        self._q_min = hand.q_min.reshape(N_FINGERS, N_JOINTS)
+        self._q_max = hand.q_max.reshape(N_FINGERS, N_JOINTS)
+        # Row indices of the three fingers other than k (np.delete costs ~5 µs a call).
+        self._others = [[i for i in range(N_FINGERS) if i != k] for k in range(N_FINGERS)]
 
         self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * n_q)
         self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
@@ -123,116 +131,87 @@ class GraspQualityAnalyzer(LeafSystem):
         self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
         self._quality_rate = self.DeclareVectorInputPort("quality_rate", 1)
 
-        x0 = np.full(_STATE_SIZE, np.nan)
-        x0[[_MODE, _BREAKING, _T_MODE, _FAULTS, _T_GAIN]] = [HOLD, -1.0, 0.0, 0.0, 0.0]
-        self._state_index = self.DeclareDiscreteState(BasicVector(x0))
-        # The next state is computed once per context; the update only copies it.
-        self._next_state = self.DeclareCacheEntry(
-            description="next_state",
-            value_producer=ValueProducer(
-                allocate=AbstractValue.Make(x0.copy()).Clone, calc=self._calc_next_state
-            ),
-            prerequisites_of_calc={self.all_sources_ticket()},
-        )
+        self._mode = self.DeclareDiscreteState([float(HOLD)])
+        self._breaking = self.DeclareDiscreteState([-1.0])
+        self._t_mode = self.DeclareDiscreteState([0.0])
+        """The time the current mode began (s)."""
+        self._t_gain = self.DeclareDiscreteState([0.0])
+        """The last time the gaiting finger's Q̇ was at least δ (s): see stop_window."""
+        self._quality = self.DeclareDiscreteState(np.full(3, np.nan))
+        """[Q_h, Q_o, Q] of the last tick."""
+        self._faults = self.DeclareDiscreteState([0.0])
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
 
-        from_state = {self.xd_ticket()}
-        self.DeclareVectorOutputPort(
-            "breaking_finger", 1, self._calc_breaking_finger, prerequisites_of_calc=from_state
-        )
-        self.DeclareVectorOutputPort("mode", 1, self._calc_mode, prerequisites_of_calc=from_state)
-        self.DeclareVectorOutputPort(
-            "quality", 3, self._calc_quality, prerequisites_of_calc=from_state
-        )
-        self.DeclareVectorOutputPort(
-            "faults", 1, self._calc_faults, prerequisites_of_calc=from_state
-        )
+        self.DeclareStateOutputPort("breaking_finger", self._breaking)
+        self.DeclareStateOutputPort("mode", self._mode)
+        self.DeclareStateOutputPort("quality", self._quality)
+        self.DeclareStateOutputPort("faults", self._faults)
 
     def _measure(self, context):
         return self._timer.measure(context) if self._timer else contextlib.nullcontext()
 
-    def _state(self, context) -> np.ndarray:
-        return context.get_discrete_state(self._state_index).get_value()
-
-    def _calc_next_state(self, context, value):
+    def _update(self, context, discrete_state):
+        """One tick. ``discrete_state`` starts as a copy of the current state: only the groups
+        that change are written (each write is a call into C++)."""
         with self._measure(context):
-            x = self._state(context).copy()
+            xd = context.get_discrete_state()
+            mode = xd.get_vector(self._mode).GetAtIndex(0)
+            k = int(xd.get_vector(self._breaking).GetAtIndex(0))
+            t_mode = xd.get_vector(self._t_mode).GetAtIndex(0)
             hand_state = self._hand_state.Eval(context)
             in_contact = self._in_contact.Eval(context)
             f_n = self._normal_force.Eval(context)
             p_TC = self._p_TC.Eval(context)
             (rate,) = self._quality_rate.Eval(context)
-            n_q = N_FINGERS * N_JOINTS
-            q = hand_state[:n_q]
-            if not np.isfinite(np.concatenate((q, in_contact, f_n, p_TC))).all() or np.isinf(rate):
-                x[_FAULTS] += 1.0
-                value.set_value(x)
+            q = hand_state[: N_FINGERS * N_JOINTS]
+            if not np.isfinite(np.concatenate((q, in_contact, f_n, p_TC))).all() or math.isinf(
+                rate
+            ):
+                faults = xd.get_vector(self._faults).GetAtIndex(0)
+                discrete_state.get_mutable_vector(self._faults).SetAtIndex(0, faults + 1.0)
                 return
 
             hand, cfg = self._hand, self._config
             hand.update(q)
-            p_W, _ = contact_points(hand, p_TC, in_contact)
-            gaiting = x[_MODE] == GAIT
-            if gaiting:
-                k = int(x[_BREAKING])
-            else:
+            p_W = contact_points(hand, p_TC, in_contact)[0]
+            gaiting = mode == GAIT
+            if not gaiting:
                 k = quality.choose_breaking_finger(
-                    q.reshape(N_FINGERS, N_JOINTS),
-                    hand.q_min.reshape(N_FINGERS, N_JOINTS),
-                    hand.q_max.reshape(N_FINGERS, N_JOINTS),
-                    p_W,
-                    cfg.w1,
-                    cfg.w2,
+                    q.reshape(N_FINGERS, N_JOINTS), self._q_min, self._q_max, p_W, cfg.w1, cfg.w2
                 )
             Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
-            Q_o = quality.object_grasp_quality(np.delete(p_W, k, axis=0), p_W[k])
+            Q_o = quality.object_grasp_quality(p_W[self._others[k]], p_W[k])
             Q = quality.overall_quality(Q_o, Q_h, cfg.w1, cfg.w2)
-            x[[_Q_H, _Q_O, _Q]] = Q_h, Q_o, Q
+            discrete_state.get_mutable_vector(self._quality).SetFromVector([Q_h, Q_o, Q])
 
             t = context.get_time()
-            dwell = t - x[_T_MODE]
-            touching = in_contact > 0.5
+            dwell = t - t_mode
             if not gaiting:
-                firm = touching & (f_n >= self._firm_contact_force)
                 if (
                     self._gaits
-                    and firm.all()
                     and dwell >= cfg.min_hold_time - _TIME_TOL
                     and Q < cfg.quality_threshold
+                    and ((in_contact > 0.5) & (f_n >= self._firm_contact_force)).all()
                 ):
-                    x[[_MODE, _BREAKING, _T_MODE, _T_GAIN]] = GAIT, k, t, t
+                    self._set_mode(discrete_state, GAIT, k, t)
+                    discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
             else:
                 # Q̇ < δ must hold for a whole stop_window: a single tick's dip (the LP's
                 # vertex switching, a tactile blip) does not end a gait that still gains.
-                if not (np.isnan(rate) or rate < cfg.quality_rate_stop):
-                    x[_T_GAIN] = t
-                no_gain = t - x[_T_GAIN] >= cfg.stop_window - _TIME_TOL
+                t_gain = xd.get_vector(self._t_gain).GetAtIndex(0)
+                if not (math.isnan(rate) or rate < cfg.quality_rate_stop):
+                    t_gain = t
+                    discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
+                no_gain = t - t_gain >= cfg.stop_window - _TIME_TOL
                 # The LP's Q̇ can stay above δ for long while the three holding fingers keep
                 # losing range; a gait also hands back after max_gait_time.
                 done = no_gain or dwell >= cfg.max_gait_time - _TIME_TOL
-                back = touching[k] and f_n[k] >= 0.5 * cfg.gait_normal_force
+                back = in_contact[k] > 0.5 and f_n[k] >= 0.5 * cfg.gait_normal_force
                 if dwell >= cfg.min_gait_time - _TIME_TOL and done and back:
-                    x[[_MODE, _BREAKING, _T_MODE]] = HOLD, -1.0, t
-            value.set_value(x)
+                    self._set_mode(discrete_state, HOLD, -1, t)
 
-    def _update(self, context, discrete_state):
-        with self._measure(context):
-            discrete_state.get_mutable_vector(self._state_index).SetFromVector(
-                self._next_state.Eval(context)
-            )
+    def _set_mode(self, discrete_state, mode: int, breaking: int, t: float) -> None:
+        discrete_state.get_mutable_vector(self._mode).SetAtIndex(0, float(mode))
+        discrete_state.get_mutable_vector(self._breaking).SetAtIndex(0, float(breaking))
+        discrete_state.get_mutable_vector(self._t_mode).SetAtIndex(0, t)
 
-    def _calc_breaking_finger(self, context, output):
-        with self._measure(context):
-            output.SetAtIndex(0, self._state(context)[_BREAKING])
-
-    def _calc_mode(self, context, output):
-        with self._measure(context):
-            output.SetAtIndex(0, self._state(context)[_MODE])
-
-    def _calc_quality(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._state(context)[[_Q_H, _Q_O, _Q]])
-
-    def _calc_faults(self, context, output):
-        with self._measure(context):
-            output.SetAtIndex(0, self._state(context)[_FAULTS])

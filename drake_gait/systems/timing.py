@@ -1,15 +1,44 @@
 """TickTimer: the wall time the controller side spends in each control period (issue: real-time).
 
-Every controller system wraps its callbacks in ``timer.measure(context)``; the times of all
-callbacks at the same control tick add up to that tick's cost, whichever system happened to
-trigger the (cached) computation of the others.
+Each controller system wraps its periodic update in ``timer.measure(context)``. Everything a
+tick computes runs inside those updates: the tactile reading, the tracked pose and the desired
+motion they pull, the LP (8), the QP (12) and the torques, whichever system's update happens to
+trigger a (cached) computation first. The updates of one tick add up to that tick's cost. The
+output callbacks are not measured on their own: at a tick they run nested in an update (and
+are counted there); between ticks only loggers and monitors pull them, and that is not the
+controller's work (it would otherwise count twice, at the tick and again at the logger).
 """
 
 import time
 from collections import defaultdict
-from contextlib import contextmanager
 
 import numpy as np
+
+
+class _Measurement:
+    """The context manager of one measured block (a class, not @contextmanager: this is entered
+    several times a tick, and a generator-based one costs ~2 µs per use)."""
+
+    __slots__ = ("_timer", "_context", "_start")
+
+    def __init__(self, timer, context):
+        self._timer, self._context = timer, context
+
+    def __enter__(self):
+        timer = self._timer
+        timer._depth += 1
+        if timer._depth == 1:
+            self._start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        timer = self._timer
+        timer._depth -= 1
+        if timer._depth == 0:
+            elapsed = time.perf_counter() - self._start
+            tick = int(round(self._context.get_time() / timer._period))
+            timer._seconds[tick] += elapsed
+        return False
 
 
 class TickTimer:
@@ -18,19 +47,11 @@ class TickTimer:
         self._seconds = defaultdict(float)
         self._depth = 0
 
-    @contextmanager
-    def measure(self, context):
-        """Adds the wall time of the enclosed block to the tick of ``context``'s time. Nested
-        blocks (a callback evaluating another system's output) count once."""
-        self._depth += 1
-        start = time.perf_counter()
-        try:
-            yield
-        finally:
-            self._depth -= 1
-            if self._depth == 0:
-                tick = int(round(context.get_time() / self._period))
-                self._seconds[tick] += time.perf_counter() - start
+    def measure(self, context) -> _Measurement:
+        """A context manager that adds the wall time of the enclosed block to the tick of
+        ``context``'s time. Nested blocks (an update evaluating another system's output whose
+        computation is itself measured) count once."""
+        return _Measurement(self, context)
 
     def tick_ms(self) -> np.ndarray:
         """Milliseconds spent at each tick so far, in tick order."""
