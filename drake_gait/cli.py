@@ -1,4 +1,4 @@
-"""The ``drake-gait`` command line.
+"""drake-gait: simulate the finger-gait controller, judge it on the acceptance scenarios, time it.
 
 Exit codes (DESIGN §4): 0 the run finished and the object was held; 2 bad input (one line on
 stderr naming the field, no traceback); 3 the object was dropped or the simulation failed
@@ -60,6 +60,10 @@ def main(argv=None) -> int:
     run.add_argument("--force", action="store_true",
                      help="write into an --out directory that is not empty (replacing a run "
                           "in it)")
+    # `bench` owns its arguments (drake_gait/bench.py); it is listed here for --help.
+    sub.add_parser("bench", add_help=False,
+                   help="time the controller tick, the LP and QP, and the closed loop against "
+                        "the plant alone (drake-gait bench --help)")
     ev = sub.add_parser("eval", help="run the acceptance scenarios and judge them against the "
                                      "targets (exit 1 when one fails)")
     ev.add_argument("scenarios", nargs="*", help="acceptance scenario files (default: all)")
@@ -67,6 +71,11 @@ def main(argv=None) -> int:
     ev.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY.PATH=VALUE", help="override a field in every scenario")
     ev.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:
+        from drake_gait.bench import main as bench
+
+        return bench(argv[1:])
     try:
         args = parser.parse_args(argv)
         if args.command == "run":
