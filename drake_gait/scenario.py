@@ -83,12 +83,15 @@ class ControllerConfig:
     the joint torque loop runs at the plant's step."""
 
     # Grasp quality (§3) and the gait LP (8).
-    w1: float = 0.99
-    w2: float = 0.01
-    quality_threshold: float = 0.0015
-    """δ_Q: a gait starts when Q drops below it (and all four fingertips hold). Q of this
-    hand's initial grasp of the paper's cylinder is about 0.0028; Q falls below 0.0015 after
-    about 0.35 rad of rotation (the paper's gaits start "around 2 seconds")."""
+    w1: float = 0.98
+    w2: float = 0.02
+    """w1, w2 of eq. (3). §6.2 has 0.99, 0.01; with this hand only the w2·Q_h term drives a
+    gaiting finger back (Q_o's optimum moves with the object), and 0.02 let the gaits keep pace
+    longer (30 s held instead of a stall at ~14 s, measured); 0.03 destabilised the grasp."""
+    quality_threshold: float = 0.00215
+    """δ_Q: a gait starts when Q drops below it (and all four fingertips hold). With w2 = 0.02
+    the first gait starts at about 1.9 s on the paper's cylinder (the paper's "around 2
+    seconds")."""
     quality_rate_stop: float = 1e-5
     """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
     stop_window: float = 0.1
@@ -112,8 +115,9 @@ class ControllerConfig:
     Kv: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.3])
     """K_v of (9) (N·m·s/rad). §6.2 has 0.1; this hand's fingertip slides against μ·f_des of
     friction, and 0.1 left it too slow to relocate before the other fingers ran out of range."""
-    Kf: list[float] = dc.field(default_factory=lambda: [5.0, 5.0, 5.0])
-    """K_f of (9). §6.2 has 1; with K_v = 0.3 that let the fingertip lose the surface."""
+    Kf: list[float] = dc.field(default_factory=lambda: [2.0, 2.0, 2.0])
+    """K_f of (9). §6.2 has 1: with K_v = 0.3 the gaiting fingertip then kept too little force
+    to hand back; 5 pulled it off the surface at the start of each gait (both measured)."""
     gait_normal_force: float = 0.6
     """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
 
