@@ -118,7 +118,7 @@ class GaitLp:
             if np.minimum(a_lb, a_ub).sum() > 0.0 or np.maximum(a_lb, a_ub).sum() < 0.0:
                 return self._fail(g, qdot_prev)
         elif len(basis) == 2:
-            d = np.cross(basis[0], basis[1])
+            d = cross3(basis[0], basis[1])
             if _line_interval(d, lb, ub) is None:
                 return self._fail(g, qdot_prev)
 
@@ -165,14 +165,35 @@ class GaitLp:
 def orthonormal_rows(rows: np.ndarray) -> np.ndarray:
     """An orthonormal basis (k, 3), k <= 2, of the span of the given constraint rows; rows that
     are negligible, or (nearly) parallel to an earlier one, add nothing."""
+    rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+    global _last_basis
+    key = rows.tobytes()
+    if _last_basis[0] == key:
+        return _last_basis[1]
     basis = []
+    scale = math.sqrt(sum(r @ r for r in rows))
     for row in rows:
         for b in basis:
             row = row - (b @ row) * b
         norm = math.sqrt(row @ row)
-        if norm > _A_NEGLIGIBLE and norm > 1e-6 * math.sqrt(sum(r @ r for r in rows)):
+        if norm > _A_NEGLIGIBLE and norm > 1e-6 * scale:
             basis.append(row / norm)
-    return np.array(basis).reshape(-1, 3)
+    basis = np.array(basis).reshape(-1, 3)
+    basis.flags.writeable = False
+    _last_basis = (key, basis)
+    return basis
+
+
+# The planner projects q̇_prev with the basis of its rows and then hands the same rows to
+# GaitLp.solve, every gaiting tick: the last basis is kept (read-only) rather than recomputed.
+_last_basis = (None, None)
+
+
+def cross3(a, b) -> np.ndarray:
+    """a × b for two 3-vectors: np.cross, without its ~20 µs of axis handling per call."""
+    (a0, a1, a2), (b0, b1, b2) = np.asarray(a, dtype=float).tolist(), np.asarray(
+        b, dtype=float).tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _line_interval(d, lb, ub):

@@ -237,10 +237,32 @@ def quality_rate_gradient(
     w1 Q_o + w2 Q_h(finger I_b); c_Ib > 1 deliberately over-weights joints near their limits.
     """
     q, q_min, q_max, q_range = _limits(q_f, q_min_f, q_max_f)
+    q_thres = np.broadcast_to(np.asarray(q_thres_f, dtype=float), q.shape)
+    if (q_thres < 0.0).any() or (0.5 * q_range - q_thres <= 0.0).any():
+        raise ValueError("need 0 <= q_thres < (q_max - q_min) / 2")
     J_free = np.asarray(J_free, dtype=float).reshape(3, 3)
-    c = _joint_limit_weights(q, q_min, q_max, q_range, q_thres_f)
     dQ_o = object_grasp_quality_gradient(p_static, p_free)
-    return w1 * (dQ_o @ J_free) + w2 * c * (0.5 * (q_max + q_min) - q) / q_range**2
+    # The joint terms in floats (the planner evaluates this every gaiting tick on 3 joints):
+    # c_Ib * (qbar - q) / range², c_Ib as joint_limit_weights computes it.
+    joint_terms = [
+        _limit_weight(*limits) * (0.5 * (hi + lo) - qi) / (r * r)
+        for limits, (qi, lo, hi, r) in zip(
+            zip(q.tolist(), q_min.tolist(), q_max.tolist(), q_range.tolist(), q_thres.tolist()),
+            zip(q.tolist(), q_min.tolist(), q_max.tolist(), q_range.tolist()),
+        )
+    ]
+    return w1 * (dQ_o @ J_free) + w2 * np.array(joint_terms)
+
+
+def _limit_weight(q: float, q_min: float, q_max: float, q_range: float, q_thres: float) -> float:
+    """One joint's c_Ib of joint_limit_weights, in floats (same formula, same floor)."""
+    offset = q - 0.5 * (q_max + q_min)
+    if -q_thres <= offset <= q_thres:
+        return 1.0
+    band_to_limit = 0.5 * q_range - q_thres
+    floor = _LIMIT_DISTANCE_FLOOR * q_range
+    to_limit = q - q_min if offset < -q_thres else q_max - q
+    return math.log(band_to_limit / max(to_limit, floor)) + 1.0
 
 
 def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01) -> int:

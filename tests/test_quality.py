@@ -325,3 +325,21 @@ def test_breaking_finger_leaves_the_biggest_triangle_at_equal_manipulability():
     assert choose_breaking_finger(q, q_min, q_max, p_W) == 1
     p_W[[1, 3]] = p_W[[3, 1]]
     assert choose_breaking_finger(q, q_min, q_max, p_W) == 3
+
+
+def test_quality_rate_gradient_uses_the_joint_limit_weights():
+    """eq. (7)'s joint terms (computed in floats for speed) are c_Ib (qbar - q) / range², with
+    c_Ib exactly as joint_limit_weights gives it: inside the band, near and beyond both
+    limits. With J = 0 only those terms remain."""
+    import drake_gait.quality as quality
+
+    rng = np.random.default_rng(5)
+    q_min, q_max = np.radians([-10.0, -45.0, -10.0]), np.radians([135.0, 45.0, 170.0])
+    q_thres = quality.default_q_thres(q_min, q_max)
+    for _ in range(500):
+        q = rng.uniform(q_min - 0.2, q_max + 0.2)
+        c = quality.joint_limit_weights(q, q_min, q_max, q_thres)
+        g = quality.quality_rate_gradient(P_UNIT, [0.5, 0.5, 0.0], np.zeros((3, 3)), q, q_min,
+                                          q_max, q_thres, w1=0.99, w2=1.0)
+        expected = c * (0.5 * (q_max + q_min) - q) / (q_max - q_min) ** 2
+        np.testing.assert_allclose(g, expected, rtol=1e-12, atol=0)

@@ -14,7 +14,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_gait import quality
-from drake_gait.gait_lp import GaitLp, orthonormal_rows
+from drake_gait.gait_lp import GaitLp, cross3, orthonormal_rows
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import contact_points
@@ -242,7 +242,7 @@ class FingerGaitPlanner(LeafSystem):
             # contacts. Q_o (2) sees only the projection onto that plane, so without this row
             # the LP's vertex drifts the fingertip along the plane's normal (down the cylinder,
             # ~8 mm per gait, measured) until the finger runs out of reach.
-            n_plane = np.cross(p_static[1] - p_static[0], p_static[2] - p_static[0])
+            n_plane = cross3(p_static[1] - p_static[0], p_static[2] - p_static[0])
             rows = np.vstack([a, J.T @ n_plane])
         # (8d) is measured from the previous command projected onto this tick's constraints:
         # the tactile normal turns as the fingertip slides, and the previous command, tangent

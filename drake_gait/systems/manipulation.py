@@ -19,7 +19,7 @@ from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_gait.force_qp import ContactForceQp
-from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel, finger_slice
+from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel
 from drake_gait.impedance import (
     ImpedanceGains,
     impedance_wrench,
@@ -29,7 +29,6 @@ from drake_gait.impedance import (
     velocity_error,
 )
 from drake_gait.scenario import ControllerConfig
-from drake_gait.systems.tactile import contacts_in_world
 from drake_gait.systems.timing import TickTimer
 
 N_Q = N_FINGERS * N_JOINTS
@@ -180,8 +179,7 @@ class ManipulationController(LeafSystem):
         return self._timer.measure(context) if self._timer else contextlib.nullcontext()
 
     def _calc_tick(self, context, value):
-        with self._measure(context):
-            value.set_value(self._compute(context))
+        value.set_value(self._compute(context))
 
     def _compute(self, context) -> _Tick:
         memory = context.get_discrete_state(self._memory).value()
@@ -279,14 +277,12 @@ class ManipulationController(LeafSystem):
                 discrete_state.get_mutable_vector(self._failures).SetAtIndex(0, failures + 1.0)
         return EventStatus.Succeeded()
 
+    # The outputs are not timed on their own (TickTimer): at a tick they run inside an update.
     def _calc_tau(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._tick.Eval(context).tau)
+        output.SetFromVector(self._tick.Eval(context).tau)
 
     def _calc_F_des(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._tick.Eval(context).F_des)
+        output.SetFromVector(self._tick.Eval(context).F_des)
 
     def _calc_f(self, context, output):
-        with self._measure(context):
-            output.SetFromVector(self._tick.Eval(context).f.reshape(-1))
+        output.SetFromVector(self._tick.Eval(context).f.reshape(-1))

@@ -66,8 +66,10 @@ class TactileSensorArray(LeafSystem):
         self._force_noise = force_noise
         self._position_noise = position_noise
         self._rng = np.random.default_rng(seed)
-        self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
-        self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._contact_results = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
+        self._body_poses = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()]))
         # One evaluation of the contact results serves all three outputs.
         self._reading = self.DeclareCacheEntry(
             description="reading",
@@ -89,7 +91,9 @@ class TactileSensorArray(LeafSystem):
         and this sensor needs a few hundred of them (measured: ~250 µs with numpy per
         3-vector, ~40 µs in floats).
         """
-        results: ContactResults = self.get_input_port(0).Eval(context)
+        # Each hydroelastic_contact_info(i) and contact_surface() returns a copy of the contact
+        # surface's mesh (pydrake): the loop reads each contact once.
+        results: ContactResults = self._contact_results.Eval(context)
         # Per finger: [force on the fingertip (W), force-weighted contact point, weight].
         sums = [[0.0] * 7 for _ in range(N_FINGERS)]
 
@@ -138,7 +142,7 @@ class TactileSensorArray(LeafSystem):
             if w <= 0.0:
                 continue
             if poses is None:
-                poses = self.get_input_port(1).Eval(context)
+                poses = self._body_poses.Eval(context)
             (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = (
                 poses[self._body_index[k]] @ self._X_BT[k]).GetAsMatrix34().tolist()
             # p_TC = R_TW (p_WC - p_WT), p_WC the force-weighted centroid of the contacts.
