@@ -134,7 +134,10 @@ class GaitLp:
         self._cost.evaluator().UpdateCoefficients(cost, 0.0)
         self._equality.evaluator().UpdateCoefficients(A, self._zero_rhs)
         self._box.evaluator().set_bounds(lb, ub)
-        self._solver.Solve(self._prog, None, None, self._result)
+        try:
+            self._solver.Solve(self._prog, None, None, self._result)
+        except RuntimeError:  # a solver fault is a failed tick, never a crashed run
+            return self._fail(g, qdot_prev)
         if not self._result.is_success():
             return self._fail(g, qdot_prev)
 

@@ -267,3 +267,17 @@ def test_a_second_row_parallel_to_the_first_adds_nothing():
     two = GaitLp().solve(g, np.vstack([a, -2.0 * a]), qdot_prev, qdot_min, qdot_max, sigma)
     assert one.success and two.success
     assert two.quality_rate == pytest.approx(one.quality_rate, abs=1e-9)
+
+
+def test_a_raising_solver_is_a_counted_failure(monkeypatch):
+    lp = GaitLp()
+
+    class Raising:
+        def Solve(self, *args):
+            raise RuntimeError("solver fault")
+
+    monkeypatch.setattr(lp, "_solver", Raising())
+    prev = np.array([0.001, 0.0, -0.001])
+    sol = lp.solve(np.ones(3), np.array([1.0, -1.0, 0.5]), prev)
+    assert not sol.success and lp.failures == 1
+    np.testing.assert_array_equal(sol.qdot_des, prev)

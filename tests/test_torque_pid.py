@@ -177,3 +177,13 @@ def test_mux_samples_each_period_and_holds_in_between():
     expected = 2 * MANIPULATION
     expected[finger_slice(0)] = PLANNER[finger_slice(0)]
     np.testing.assert_array_equal(dut.GetOutputPort("tau_cmd").Eval(context), expected)
+
+
+def test_mux_never_passes_a_non_finite_torque():
+    dut, context = _mux(-1, PLANNER, MANIPULATION)
+    context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+    bad = MANIPULATION.copy()
+    bad[[1, 7]] = [np.nan, np.inf]
+    dut.GetInputPort("manipulation_tau").FixValue(context, bad)
+    context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+    np.testing.assert_array_equal(dut.GetOutputPort("tau_cmd").Eval(context), MANIPULATION)

@@ -205,5 +205,9 @@ class TorqueCommandMux(LeafSystem):
             if 0 <= I_b < N_FINGERS:
                 s = finger_slice(I_b)
                 tau[s] = self._planner.Eval(context)[s]
+            # Last line of defence: a non-finite command never reaches the motors; those
+            # joints keep the previous command.
+            bad = ~np.isfinite(tau)
+            tau[bad] = context.get_discrete_state(0).get_value()[bad]
             discrete_state.get_mutable_vector(0).SetFromVector(tau)
         return EventStatus.Succeeded()
