@@ -19,11 +19,13 @@ translational part) first, as §6.2 writes the gain vectors -- expressed in the
 world frame W, with torque about the object's tracked origin ``p_WO``. Note that
 this is the opposite of Drake's ``SpatialForce``/``SpatialVelocity`` order.
 
-The pure functions :func:`pose_error`, :func:`integrate_error` and
-:func:`impedance_wrench` hold the math; :class:`ImpedanceController` is a thin
-stateful convenience that only owns the integral. A LeafSystem should keep the
-integral in its own discrete state and call the pure functions, so that an
-output port evaluated twice in one step does not integrate twice.
+The module is pure functions only (:func:`pose_error`, :func:`velocity_error`,
+:func:`saturate_error`, :func:`integrate_error` and :func:`impedance_wrench`);
+``mass`` is always the object mass the controller BELIEVES (the scenario's
+``controller.object_mass``), never the simulated one. The caller owns ``∫e dt``:
+a LeafSystem keeps the integral in its own discrete state and calls the pure
+functions, so that an output port evaluated twice in one step does not
+integrate twice.
 """
 
 from __future__ import annotations
@@ -35,7 +37,6 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 
 __all__ = [
-    "ImpedanceController",
     "ImpedanceGains",
     "impedance_wrench",
     "integrate_error",
@@ -181,54 +182,3 @@ def impedance_wrench(
     feedforward[2] += mass * gravity
     return feedforward - gains.B * e_dot - gains.K * e - gains.I * integral
 
-
-class ImpedanceController:
-    """Eq. (11) with the integral term; stateful only for ``∫e dt``.
-
-    ``mass`` is the object mass the controller BELIEVES (the scenario's
-    ``controller.object_mass``), never the simulated one: the integral term
-    exists precisely to make up the difference.
-    """
-
-    def __init__(self, mass: float, gains: ImpedanceGains | None = None, gravity: float = 9.81):
-        if not (np.isfinite(mass) and mass > 0):
-            raise ValueError(f"mass must be a positive number, got {mass}")
-        self.mass = float(mass)
-        self.gains = ImpedanceGains() if gains is None else gains
-        self.gravity = float(gravity)
-        self._integral = np.zeros(6)
-
-    @property
-    def integral(self) -> np.ndarray:
-        """The accumulated ``∫e dt`` (6,), a read-only copy."""
-        value = self._integral.copy()
-        value.flags.writeable = False
-        return value
-
-    def reset(self) -> None:
-        """Forget the integral (e.g. when the grasp is re-established)."""
-        self._integral = np.zeros(6)
-
-    def desired_wrench(
-        self,
-        X_WO: RigidTransform,
-        V_WO: SpatialVelocity,
-        X_WOd: RigidTransform,
-        V_WOd: SpatialVelocity,
-        a_WOd_translational: np.ndarray,
-        dt: float,
-    ) -> np.ndarray:
-        """F_des (6,), the wrench the fingers must apply to the object, eqs. (11), (12b).
-
-        The integral is advanced by ``e dt`` (clamped) *before* the wrench is
-        evaluated, so the current error already contributes; ``dt = 0``
-        evaluates the law without integrating.
-        """
-        if dt < 0:
-            raise ValueError(f"dt must be >= 0, got {dt}")
-        e = pose_error(X_WO, X_WOd)
-        e_dot = velocity_error(V_WO, V_WOd)
-        self._integral = integrate_error(self._integral, e, dt, self.gains)
-        return impedance_wrench(
-            e, e_dot, self._integral, a_WOd_translational, self.mass, self.gains, self.gravity
-        )

@@ -4,25 +4,15 @@ import numpy as np
 import pytest
 
 from drake_gait import quality
-from drake_gait.bench import BENCH_POSTURE, tactile_toward_axis
+from drake_gait.bench import BENCH_POSTURE
 from drake_gait.gait_lp import GaitLpSolution
-from drake_gait.hand import HandModel, finger_slice
+from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.gait_planner import FingerGaitPlanner
 from drake_gait.systems.tactile import contact_in_world
 
 TOL = 1e-9
 F_ACT = 0.3  # the gaiting fingertip's normal force: below f_des = 0.5 N
-
-
-@pytest.fixture(scope="module")
-def hand():
-    return HandModel()
-
-
-@pytest.fixture(scope="module")
-def p_TC(hand):
-    return tactile_toward_axis(hand, BENCH_POSTURE)
 
 
 def _make(hand, p_TC, breaking_finger=0, v=None, **config):

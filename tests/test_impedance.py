@@ -7,7 +7,6 @@ from pydrake.multibody.math import SpatialVelocity
 from scipy.spatial.transform import Rotation
 
 from drake_gait.impedance import (
-    ImpedanceController,
     ImpedanceGains,
     impedance_wrench,
     integrate_error,
@@ -71,13 +70,16 @@ def test_pose_error_composite_rotation_is_axis_angle_of_R_Rd_transpose():
 
 
 def test_zero_error_gives_gravity_plus_feedforward():
-    controller = ImpedanceController(MASS)
+    gains = ImpedanceGains()
     X = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.0, 0.0, 0.06])
     V = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.01])
     a_des = np.array([0.1, -0.2, 0.3])
-    F = controller.desired_wrench(X, V, X, V, a_des, dt=0.001)
+    e = pose_error(X, X)
+    e_dot = velocity_error(V, V)
+    integral = integrate_error(np.zeros(6), e, 0.001, gains)
+    F = impedance_wrench(e, e_dot, integral, a_des, MASS, gains)
     np.testing.assert_allclose(F, [0.05, -0.1, MASS * (G + 0.3), 0, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(controller.integral, 0)
+    np.testing.assert_allclose(integral, 0)
 
 
 def test_feedforward_uses_believed_mass_and_given_gravity():
@@ -96,12 +98,13 @@ def test_stiffness_term_restores():
 
 
 def test_damping_term_opposes_velocity_error():
-    controller = ImpedanceController(MASS)
+    gains = ImpedanceGains()
     X = RigidTransform([0.0, 0.0, 0.06])
     V = SpatialVelocity(w=[0.0, 0.0, 0.5], v=[0.1, 0.0, 0.0])
     V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.0])
-    F = controller.desired_wrench(X, V, X, V_d, np.zeros(3), dt=0.0)
-    gains = controller.gains
+    e = pose_error(X, X)
+    integral = integrate_error(np.zeros(6), e, 0.0, gains)
+    F = impedance_wrench(e, velocity_error(V, V_d), integral, np.zeros(3), MASS, gains)
     # Moving faster than desired along +x and spinning faster about +z: both are braked.
     np.testing.assert_allclose(F[0], -gains.B[0] * 0.1)
     np.testing.assert_allclose(F[5], -gains.B[5] * 0.3)
@@ -110,63 +113,46 @@ def test_damping_term_opposes_velocity_error():
 
 
 def test_integral_grows_as_e_dt_over_ticks():
-    controller = ImpedanceController(MASS)
-    gains = controller.gains
+    gains = ImpedanceGains()
     X_d = RigidTransform([0.0, 0.0, 0.06])
     X = RigidTransform(RotationMatrix.MakeZRotation(0.01), [0.001, 0.0, 0.058])
     e = pose_error(X, X_d)
+    e_dot = velocity_error(ZERO_V, ZERO_V)
     dt = 0.001
     static = impedance_wrench(e, np.zeros(6), np.zeros(6), np.zeros(3), MASS, gains)
+    integral = np.zeros(6)
     for k in range(1, 11):
-        F = controller.desired_wrench(X, ZERO_V, X_d, ZERO_V, np.zeros(3), dt)
-        np.testing.assert_allclose(controller.integral, k * dt * e, rtol=1e-12)
+        integral = integrate_error(integral, e, dt, gains)
+        F = impedance_wrench(e, e_dot, integral, np.zeros(3), MASS, gains)
+        np.testing.assert_allclose(integral, k * dt * e, rtol=1e-12)
         np.testing.assert_allclose(F, static - gains.I * k * dt * e, rtol=1e-12, atol=1e-15)
     # Below the object's desired height: the integral pushes it up.
     assert F[2] > static[2]
-    controller.reset()
-    np.testing.assert_allclose(controller.integral, 0)
-
-
-def test_integral_is_read_only():
-    controller = ImpedanceController(MASS)
-    with pytest.raises(AttributeError):
-        controller.integral = np.ones(6)
-    view = controller.integral
-    with pytest.raises(ValueError):
-        view[0] = 1.0
 
 
 def test_windup_clamp_holds():
     gains = ImpedanceGains()
-    controller = ImpedanceController(MASS, gains)
     X_d = RigidTransform([0.0, 0.0, 0.06])
     # 5 cm low and 0.5 rad off in yaw for 10 s: far more than the clamp allows.
     X = RigidTransform(RotationMatrix.MakeZRotation(-0.5), [0.0, 0.0, 0.01])
+    e = pose_error(X, X_d)
+    integral = np.zeros(6)
     for _ in range(10000):
-        controller.desired_wrench(X, ZERO_V, X_d, ZERO_V, np.zeros(3), 0.001)
-    integral_wrench = gains.I * controller.integral
+        integral = integrate_error(integral, e, 0.001, gains)
+    integral_wrench = gains.I * integral
     assert np.all(np.abs(integral_wrench) <= gains.integral_limit + 1e-12)
     np.testing.assert_allclose(integral_wrench[2], -gains.integral_limit[2])
     np.testing.assert_allclose(integral_wrench[5], -gains.integral_limit[5])
     # Unwinding starts at once when the error changes sign (no stored excess).
     X_high = RigidTransform([0.0, 0.0, 0.07])
-    controller.desired_wrench(X_high, ZERO_V, X_d, ZERO_V, np.zeros(3), 0.001)
-    assert gains.I[2] * controller.integral[2] > -gains.integral_limit[2]
+    integral = integrate_error(integral, pose_error(X_high, X_d), 0.001, gains)
+    assert gains.I[2] * integral[2] > -gains.integral_limit[2]
 
 
 def test_integrate_error_zero_gain_rows_stay_zero():
     gains = ImpedanceGains(I=np.array([50.0, 50.0, 50.0, 0.0, 0.0, 0.25]))
     out = integrate_error(np.zeros(6), np.ones(6), 1.0, gains)
     np.testing.assert_allclose(out, [0.06, 0.06, 0.06, 0.0, 0.0, 0.2])
-
-
-def test_negative_dt_and_bad_mass_are_rejected():
-    with pytest.raises(ValueError):
-        ImpedanceController(0.0)
-    controller = ImpedanceController(MASS)
-    X = RigidTransform()
-    with pytest.raises(ValueError):
-        controller.desired_wrench(X, ZERO_V, X, ZERO_V, np.zeros(3), -1e-3)
 
 
 def test_gains_from_config():

@@ -4,24 +4,14 @@ import numpy as np
 import pytest
 
 from drake_gait import quality
-from drake_gait.bench import BENCH_POSTURE, tactile_toward_axis
-from drake_gait.hand import HandModel, finger_slice
+from drake_gait.bench import BENCH_POSTURE
+from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import GAIT, HOLD, GraspQualityAnalyzer
 
 # Above any Q this hand reaches (Q_o is a few 1e-3 m^2, Q_h <= 0): every tick "wants" a gait.
 LOW_QUALITY = dict(quality_threshold=1.0)
 DELTA = ControllerConfig().quality_rate_stop
-
-
-@pytest.fixture(scope="module")
-def hand():
-    return HandModel()
-
-
-@pytest.fixture(scope="module")
-def p_TC(hand):
-    return tactile_toward_axis(hand, BENCH_POSTURE)
 
 
 def _make(hand, p_TC, gaits=True, gaits_config=True, **config):
