@@ -45,12 +45,8 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
     axes[2].plot(t, unwrapped_yaw(desired), "--", label="desired yaw")
     axes[2].set_ylabel("yaw (rad)")
     axes[2].legend(loc="upper left")
-    axes[2].set_xlabel("time (s)")
-    for ax in axes:
-        _shade_gaits(ax, t, b)
-        ax.grid(alpha=0.3)
-    fig.suptitle("Object pose errors (paper Fig. 7); shaded: a finger is gaiting")
-    paths.append(_save(fig, out / "pose_error.png"))
+    paths.append(_finish(fig, axes, t, b, "Object pose errors (paper Fig. 7); shaded: a finger "
+                         "is gaiting", out / "pose_error.png"))
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     axes[0].plot(t, log["quality_rate"], ".", ms=2, color="tab:purple")
@@ -60,12 +56,8 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
         axes[1].plot(t, log["quality"][:, i], label=name)
     axes[1].set_ylabel("quality")
     axes[1].legend(loc="lower right")
-    axes[1].set_xlabel("time (s)")
-    for ax in axes:
-        _shade_gaits(ax, t, b)
-        ax.grid(alpha=0.3)
-    fig.suptitle("Grasp quality and its optimised rate (paper Fig. 8)")
-    paths.append(_save(fig, out / "quality.png"))
+    paths.append(_finish(fig, axes, t, b, "Grasp quality and its optimised rate (paper Fig. 8)",
+                         out / "quality.png"))
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for k in range(4):
@@ -78,16 +70,18 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
                      ls=["-", "--", ":"][j % 3])
     axes[1].set_ylim(-0.05, 1.05)
     axes[1].set_ylabel("joint travel (0 = lower, 1 = upper limit)")
-    axes[1].set_xlabel("time (s)")
-    for ax in axes:
-        _shade_gaits(ax, t, b)
-        ax.grid(alpha=0.3)
-    fig.suptitle("Fingertip forces and joint travel (J1 solid, J2 dashed, J3 dotted)")
-    paths.append(_save(fig, out / "contact.png"))
+    paths.append(_finish(fig, axes, t, b, "Fingertip forces and joint travel (J1 solid, J2 "
+                         "dashed, J3 dotted)", out / "contact.png"))
     return paths
 
 
-def _save(fig, path: Path) -> Path:
+def _finish(fig, axes, t, breaking_finger, title: str, path: Path) -> Path:
+    """Time axis, gait shading and grid on every panel, the title, then the file."""
+    axes[-1].set_xlabel("time (s)")
+    for ax in axes:
+        _shade_gaits(ax, t, breaking_finger)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
