@@ -24,6 +24,7 @@ from drake_gait.hand import HandModel
 from drake_gait.scenario import Scenario
 from drake_gait.systems.desired_motion import DesiredObjectMotion
 from drake_gait.systems.disturbance import ObjectDisturbance
+from drake_gait.systems.gait_indicator import GaitIndicator
 from drake_gait.systems.gait_planner import FingerGaitPlanner
 from drake_gait.systems.grasp_hold import GraspHoldReference
 from drake_gait.systems.manipulation import ManipulationController
@@ -100,6 +101,9 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
         ContactVisualizer.AddToBuilder(
             builder, plant, meshcat,
             ContactVisualizerParams(publish_period=1 / 30, newtons_per_meter=100.0))
+        if "breaking_finger" in logged:  # the paper's controller: show who is gaiting
+            indicator = builder.AddSystem(GaitIndicator(meshcat))
+            builder.Connect(logged["breaking_finger"], indicator.get_input_port())
     return Handles(builder.Build(), world, tactile, loggers, visualizer, *handles)
 
 
