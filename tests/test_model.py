@@ -60,7 +60,7 @@ def test_abduction_moves_the_fingertip_tangentially(hand):
         radial = np.array([p[0], p[1], 0.0]) / np.linalg.norm(p[:2])
         tangential = np.cross([0, 0, 1], radial)
         J2 = hand.jacobian(k)[:, 1]
-        assert abs(J2 @ tangential) > 0.02  # m/rad: the distal link's lever
+        assert abs(J2 @ tangential) > 0.05  # m/rad: most of the finger's lever
         assert abs(J2 @ radial) < 1e-6
 
 
