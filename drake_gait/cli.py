@@ -64,6 +64,9 @@ def main(argv=None) -> int:
     sub.add_parser("bench", add_help=False,
                    help="time the controller tick, the LP and QP, and the closed loop against "
                         "the plant alone (drake-gait bench --help)")
+    rep = sub.add_parser("report", help="regenerate a run's figures and a table of the paper's "
+                                         "results against it (report.md)")
+    rep.add_argument("dir", type=Path, help="a run's output directory")
     ev = sub.add_parser("eval", help="run the acceptance scenarios and judge them against the "
                                      "targets (exit 1 when one fails)")
     ev.add_argument("scenarios", nargs="*", help="acceptance scenario files (default: all)")
@@ -80,6 +83,8 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
         if args.command == "run":
             return _run(args)
+        if args.command == "report":
+            return _report(args.dir)
         if args.command == "eval":
             from drake_gait.evaluate import main as evaluate
 
@@ -90,6 +95,16 @@ def main(argv=None) -> int:
                          "simulation started\n")
         return 128 + signum
     return 1
+
+
+def _report(run_dir: Path) -> int:
+    from drake_gait.report import report
+
+    if not (run_dir / "log.npz").exists() or not (run_dir / "metrics.json").exists():
+        return _bad(f"{run_dir}: not a run's output directory (no log.npz / metrics.json)")
+    for path in report(run_dir):
+        print(path)
+    return 0
 
 
 def _bad(message: str) -> int:

@@ -86,3 +86,25 @@ def _finish(fig, axes, t, breaking_finger, title: str, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_disturbance(log: dict, windows, true_mass: float, believed_mass: float,
+                     path: Path) -> Path:
+    """The paper's Fig. 9 for this run: the object's position error against time under a mass
+    the controller misjudges and external pushes (the push windows shaded)."""
+    t, pose, desired = log["t"], log["object_pose"], log["object_pose_desired"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for i, name in enumerate("xyz"):
+        axes[0].plot(t, 1e3 * (pose[:, i] - desired[:, i]), label=name)
+    axes[0].set_ylabel("position error (mm)")
+    axes[0].legend(loc="upper right", ncol=3)
+    axes[1].plot(t, orientation_error(pose, desired), color="k")
+    axes[1].set_ylabel("orientation error (rad)")
+    for w in windows:
+        for ax in axes:
+            ax.axvspan(w.start, w.end, facecolor="none", edgecolor="0.4", hatch="//", lw=0)
+        axes[0].annotate(f"push {np.linalg.norm(w.force):.1f} N", (w.start, 0.0),
+                         xytext=(3, 3), textcoords="offset points", fontsize=8)
+    return _finish(fig, axes, t, log["breaking_finger"],
+                   f"Mass {true_mass:.3f} kg, believed {believed_mass:.3f} kg "
+                   "(paper Fig. 9); hatched: a push, tinted: a finger gaits", path)

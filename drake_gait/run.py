@@ -20,6 +20,7 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
@@ -36,7 +37,8 @@ EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 CHUNK = 0.1
 """Simulated seconds between progress updates and drop checks."""
 FIGURES = ("pose_error.png", "quality.png", "contact.png")
-OUTPUTS = ("metrics.json", "log.npz", "recording.html", *FIGURES, "error.log")
+OUTPUTS = ("metrics.json", "log.npz", "recording.html", *FIGURES, "error.log", "scenario.yaml",
+           "disturbance.png", "report.md")
 """Every file a run may write into its output directory."""
 FAULT_EPISODE_GAP = 0.01
 """Counter increases closer together than this (s) are one fault episode in metrics.json."""
@@ -179,6 +181,9 @@ def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     wall_start = time.perf_counter()
+    # The resolved scenario (every default and override), so a run can be redone and reported.
+    text = yaml_dump_typed(scenario)
+    _atomic_write(out / "scenario.yaml", lambda f: f.write(text.encode()))
     with _Signals() as signals:
         recording_error = None
         if meshcat is None and record:

@@ -96,3 +96,23 @@ def test_gait_metrics_come_from_the_logged_quality_rate():
     assert m["gait_count"] == 2
     assert m["gait_quality_rate_positive"] == pytest.approx(4 / 6)
     assert m["max_yaw_rad"] == pytest.approx(0.0)
+
+
+def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_run):
+    out, _ = short_run
+    assert main(["report", str(out)]) == 0
+    table = (out / "report.md").read_text()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "| max position error after the lift | 0.005 m (Fig. 7) | " \
+           f"{metrics['max_position_error_m']:.4f} m |" in table
+    for png in ("pose_error.png", "quality.png", "contact.png"):
+        assert (out / png).stat().st_size > 10_000
+    # The run saved its resolved scenario, which loads back to the same task.
+    from drake_gait.scenario import load_scenario
+
+    assert load_scenario(out / "scenario.yaml").task.duration == pytest.approx(1.5)
+
+
+def test_report_of_a_directory_without_a_run_is_bad_input(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    assert "not a run" in capsys.readouterr().err

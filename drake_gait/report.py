@@ -1,0 +1,59 @@
+"""`drake-gait report DIR`: a run's figures regenerated, and a table of the paper's §6.3
+results against this run's, from the files the run wrote (log.npz, metrics.json,
+scenario.yaml)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from drake_gait.hand import HandModel
+from drake_gait.plots import plot_disturbance, plot_run
+from drake_gait.scenario import load_scenario
+
+
+def _fmt(value, unit="", scale=1.0, digits=3):
+    return "—" if value is None else f"{scale * value:.{digits}f}{unit}"
+
+
+def paper_table(metrics: dict, log: dict) -> list[tuple[str, str, str]]:
+    """(quantity, the paper's §6.3, this run) rows."""
+    gaiting = np.flatnonzero(np.asarray(log["breaking_finger"]) >= 0)
+    first_gait = float(log["t"][gaiting[0]]) if len(gaiting) else None
+    tick = (metrics.get("controller_tick_ms") or {}).get("median")
+    dropped = f"dropped at {metrics['drop_time_s']:.1f} s" if metrics["dropped"] else "held"
+    return [
+        ("max position error after the lift", "0.005 m (Fig. 7)",
+         _fmt(metrics["max_position_error_m"], " m", digits=4)),
+        ("max orientation error after the lift", "< 0.02 rad (Fig. 7)",
+         _fmt(metrics["max_orientation_error_rad"], " rad")),
+        ("rotation", "continuous (Fig. 5b)",
+         f"{_fmt(metrics['rotation_rad'], ' rad', digits=2)}, {dropped}"),
+        ("finished relocations", "—", str(metrics["gait_count"])),
+        ("first gait starts", "around 2 s", _fmt(first_gait, " s", digits=1)),
+        ("LP's optimal Q̇ during gaits", "positive (Fig. 8)",
+         _fmt(metrics.get("gait_quality_rate_positive"), " % of gait samples > 0", 100, 0)),
+        ("controller time per step", "< 1 ms average", _fmt(tick, " ms median")),
+    ]
+
+
+def report(run_dir: Path) -> list[Path]:
+    """Rewrites the figures and report.md in ``run_dir``; returns the files written."""
+    run_dir = Path(run_dir)
+    log = dict(np.load(run_dir / "log.npz"))
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    hand = HandModel()
+    written = plot_run(log, run_dir, hand.q_min, hand.q_max)
+    scenario_path = run_dir / "scenario.yaml"
+    scenario = load_scenario(scenario_path) if scenario_path.exists() else None
+    if scenario is not None and (scenario.disturbance or
+                                 scenario.believed_object_mass() != scenario.object.mass):
+        written.append(plot_disturbance(log, scenario.disturbance, scenario.object.mass,
+                                        scenario.believed_object_mass(),
+                                        run_dir / "disturbance.png"))
+    lines = [f"# drake-gait run: {run_dir}", "",
+             "| quantity | paper (§6.3) | this run |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in paper_table(metrics, log)]
+    lines += ["", "Figures: " + ", ".join(f"![{p.stem}]({p.name})" for p in written), ""]
+    (run_dir / "report.md").write_text("\n".join(lines))
+    return [*written, run_dir / "report.md"]
