@@ -195,7 +195,9 @@ def _summarise(args, m: dict) -> None:
     files = ["metrics.json", "log.npz"]
     if not args.no_recording and "recording.html" not in m.get("output_errors", {}):
         files.append("recording.html")
-    files += ["pose_error.png", "quality.png", "contact.png"]
+    from drake_gait.run import FIGURES
+
+    files += [*FIGURES, "scenario.yaml"]
     print(f"outputs in {args.out}/: {' '.join(files)}")
 
 
