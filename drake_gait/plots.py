@@ -35,12 +35,7 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
     paths = []
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    for i, name in enumerate("xyz"):
-        axes[0].plot(t, 1e3 * (pose[:, i] - desired[:, i]), label=name)
-    axes[0].set_ylabel("position error (mm)")
-    axes[0].legend(loc="upper right", ncol=3)
-    axes[1].plot(t, orientation_error(pose, desired), color="k")
-    axes[1].set_ylabel("orientation error (rad)")
+    _error_panels(axes, t, pose, desired)
     axes[2].plot(t, unwrapped_yaw(pose), label="yaw")
     axes[2].plot(t, unwrapped_yaw(desired), "--", label="desired yaw")
     axes[2].set_ylabel("yaw (rad)")
@@ -75,6 +70,16 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
     return paths
 
 
+def _error_panels(axes, t, pose, desired) -> None:
+    """Position error per axis (mm) on axes[0], orientation error (rad) on axes[1]."""
+    for i, name in enumerate("xyz"):
+        axes[0].plot(t, 1e3 * (pose[:, i] - desired[:, i]), label=name)
+    axes[0].set_ylabel("position error (mm)")
+    axes[0].legend(loc="upper right", ncol=3)
+    axes[1].plot(t, orientation_error(pose, desired), color="k")
+    axes[1].set_ylabel("orientation error (rad)")
+
+
 def _finish(fig, axes, t, breaking_finger, title: str, path: Path) -> Path:
     """Time axis, gait shading and grid on every panel, the title, then the file."""
     axes[-1].set_xlabel("time (s)")
@@ -94,12 +99,7 @@ def plot_disturbance(log: dict, windows, true_mass: float, believed_mass: float,
     the controller misjudges and external pushes (the push windows shaded)."""
     t, pose, desired = log["t"], log["object_pose"], log["object_pose_desired"]
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for i, name in enumerate("xyz"):
-        axes[0].plot(t, 1e3 * (pose[:, i] - desired[:, i]), label=name)
-    axes[0].set_ylabel("position error (mm)")
-    axes[0].legend(loc="upper right", ncol=3)
-    axes[1].plot(t, orientation_error(pose, desired), color="k")
-    axes[1].set_ylabel("orientation error (rad)")
+    _error_panels(axes, t, pose, desired)
     for w in windows:
         for ax in axes:
             ax.axvspan(w.start, w.end, facecolor="none", edgecolor="0.4", hatch="//", lw=0)
