@@ -74,6 +74,19 @@ def main(argv=None) -> int:
     ev.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY.PATH=VALUE", help="override a field in every scenario")
     ev.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
+    sw = sub.add_parser("sweep", help="run a Monte-Carlo robustness campaign on dask and report "
+                                      "its success rate (exit 1 below the spec's target)")
+    sw.add_argument("spec", nargs="?", type=Path, help="sweep spec YAML (sim/sweeps/*.yaml)")
+    sw.add_argument("--out", type=Path, help="sweep directory: results.csv, report.md, "
+                                             "heatmap.png, trials/ (rerun to resume)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                    help="an existing dask scheduler (default: a local cluster)")
+    sw.add_argument("--workers", type=int, default=2,
+                    help="workers of the local cluster (default 2)")
+    sw.add_argument("--force", action="store_true",
+                    help="discard an earlier sweep of another spec in --out")
+    sw.add_argument("--report-only", type=Path, default=None, metavar="DIR",
+                    help="only redraw the report of the sweep in DIR from its results.csv")
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["bench"]:
         from drake_gait.bench import main as bench
@@ -89,6 +102,10 @@ def main(argv=None) -> int:
             from drake_gait.evaluate import main as evaluate
 
             return evaluate(args)
+        if args.command == "sweep":
+            from drake_gait.sweep import main as sweep
+
+            return sweep(args)
     except KeyboardInterrupt as e:  # before the run (or its simulation) started: nothing written
         signum = getattr(e, "signum", signal.SIGINT)
         sys.stderr.write(f"drake-gait: {signal.Signals(signum).name}; stopped before the "

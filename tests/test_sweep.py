@@ -1,0 +1,330 @@
+"""`drake-gait sweep`: the spec and its errors, deterministic sampling, and small sweeps of 2 s
+runs on a LocalCluster of 2 workers (results, resume, a failed trial)."""
+
+import csv
+import json
+import math
+import shutil
+
+import pytest
+
+from drake_gait import PACKAGE_DIR
+from drake_gait.cli import main
+from drake_gait.scenario import load_scenario
+from drake_gait.sweep import (
+    SweepError,
+    classify,
+    columns,
+    load_spec,
+    make_trials,
+    prepare_dir,
+    run_trial,
+)
+
+SWEEPS = PACKAGE_DIR.parent / "sim" / "sweeps"
+SMOKE = SWEEPS / "smoke.yaml"
+HEADLINE = SWEEPS / "headline.yaml"
+CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+HEAD = f"base: {CYLINDER}\ntrials: 4\nseed: 1\ntimeout: 60\n"
+
+
+def _spec(tmp_path, body: str, head: str = HEAD, name: str = "spec.yaml"):
+    path = tmp_path / name
+    path.write_text(head + body)
+    return path
+
+
+def _rows(out) -> list[dict]:
+    with open(out / "results.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# --- the spec -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("body, message", [
+    ("parameters: {mass_error: {uniform: [0.5, -0.5]}}",
+     "parameters.mass_error: uniform takes [lo, hi] with lo <= hi"),
+    ("parameters: {mass_error: {uniforn: [-0.5, 0.5]}}", "parameters.mass_error: expected a"),
+    ("parameters: {mass_error: {uniform: [-0.9, 0.9]}}",
+     "parameters.mass_error: at -0.9: object.mass: 0.05 kg is outside"),
+    ("parameters: {mass_error: {uniform: [a, 1]}}",
+     "parameters.mass_error: expected a finite number, got 'a'"),
+    ("parameters: {object.frction: {uniform: [0.6, 1.2]}}",
+     "parameters.object.frction: at 0.6: object.frction: unknown key"),
+    ("parameters: {object.size: {choice: [[0.03, 0.1], [0.04]]}}",
+     "parameters.object.size: at [0.04]: object.size: a cylinder takes 2 numbers"),
+    ("parameters: {push.force: {uniform: [0, 5]}}", "a push needs push.force, push.start"),
+    ("parameters: {push.forse: 3}", "parameters.push.forse: unknown push field"),
+    ("parameters: {mass_error: 0.1, object.mass: {uniform: [0.4, 0.6]}}",
+     "parameters.object.mass: sets object.mass, which mass_error sets too"),
+    ("parameters: {object.friction: {grid: [0.6, 0.9, 1.2]}}",
+     "trials: must be a multiple of the grid's 3 points"),
+    ("parameters: {object.friction: {choice: []}}", "choice takes a non-empty list"),
+    ("overrides: {task.durat: 3}", "overrides: task.durat: unknown key"),
+    ("heatmap: [mass_error, seed]", "heatmap: 'mass_error' is not a varied parameter"),
+    ("target: 1.5", "target: a success rate in [0, 1]"),
+    ("bins: 2.5", "bins: expected a whole number"),
+    ("colour: red", "colour: unknown key; a sweep spec takes base, trials"),
+])
+def test_bad_spec_names_its_field(tmp_path, body, message):
+    path = _spec(tmp_path, body)
+    with pytest.raises(SweepError) as e:
+        make_trials(load_spec(path))
+    assert message in str(e.value)
+    assert str(e.value).startswith(str(path)) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("head, message", [
+    ("trials: 3\nseed: 1\ntimeout: 60\n", "base: missing"),
+    (f"base: {CYLINDER}\ntrials: 0\nseed: 1\ntimeout: 60\n", "trials: must be >= 1, got 0"),
+    (f"base: {CYLINDER}\ntrials: 3\nseed: 1\ntimeout: -1\n", "timeout: must be > 0"),
+    ("base: nope.yaml\ntrials: 3\nseed: 1\ntimeout: 60\n", "base: no scenario file"),
+    ("base: [1\n", "YAML does not parse"),
+])
+def test_bad_spec_head_names_its_field(tmp_path, head, message):
+    with pytest.raises(SweepError, match=message.replace("[", r"\[")):
+        load_spec(_spec(tmp_path, "", head))
+
+
+def test_bad_spec_exits_2_in_one_line_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "out"
+    spec = _spec(tmp_path, "parameters: {mass_error: {uniform: [0.5, -0.5]}}")
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("drake-gait: ") and err.count("\n") == 1 and "mass_error" in err
+    assert not out.exists()
+    assert main(["sweep", str(spec)]) == 2  # no --out
+    assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "0"]) == 2
+    assert main(["sweep", "--report-only", str(tmp_path)]) == 2
+    assert "no sweep.json" in capsys.readouterr().err
+
+
+def test_headline_spec_is_the_campaign():
+    spec = load_spec(HEADLINE)
+    assert spec.base.resolve() == CYLINDER.resolve()
+    assert (spec.trials, spec.target, spec.success_rotation) == (100, 0.95,
+                                                                  pytest.approx(2 * math.pi))
+    p = spec.parameters
+    assert (p["mass_error"].kind, p["mass_error"].args) == ("uniform", (-0.5, 0.5))
+    assert p["object.friction"].args == (0.6, 1.2) and p["push.force"].args == (0.0, 5.0)
+    assert p["push.direction"].args == (0.0, 2 * math.pi)  # a random horizontal direction
+    assert p["seed"].kind == "integers" and spec.heatmap == ("mass_error", "push.force")
+    trials = make_trials(spec)  # every trial is a valid scenario
+    s = load_scenario(spec.base, trials[0].overrides)
+    assert s.sensors.tracker_position_noise == 0.001 and s.sensors.tracker_angle_noise == 0.01
+    # One full turn is due before the end, and every push is over by then, after the lift.
+    assert 2 * math.pi / s.task.yaw_rate + s.task.lift_duration < s.task.duration <= 40
+    for trial in trials:
+        w = load_scenario(spec.base, trial.overrides).disturbance[-1]
+        assert s.task.lift_duration <= w.start and w.end <= s.task.duration
+        assert w.end - w.start == pytest.approx(5.0)
+
+
+# --- sampling -------------------------------------------------------------------------------
+
+
+def test_sampling_is_deterministic_reproducible_and_in_range(tmp_path):
+    spec = load_spec(HEADLINE)
+    trials = make_trials(spec)
+    assert [t.overrides for t in make_trials(load_spec(HEADLINE))] == \
+        [t.overrides for t in trials]
+    # A trial's values do not depend on the number of trials...
+    text = HEADLINE.read_text().replace("trials: 100", "trials: 7").replace(
+        "../scenarios/cylinder.yaml", str(CYLINDER))
+    short = make_trials(load_spec(_spec(tmp_path, "", text)))
+    assert [t.overrides for t in short] == [t.overrides for t in trials[:7]]
+    # ...but do on the master seed.
+    other = make_trials(load_spec(_spec(tmp_path, "", text.replace("seed: 20260801",
+                                                                   "seed: 5"), "other.yaml")))
+    assert all(a.values["mass_error"] != b.values["mass_error"] for a, b in zip(other, short))
+    for name, d in spec.parameters.items():
+        values = [t.values[name] for t in trials]
+        if d.kind in ("uniform", "integers"):
+            lo, hi = d.args
+            assert all(lo <= v <= hi for v in values), name
+            assert max(values) - min(values) > 0.8 * (hi - lo), name  # they do spread
+    assert len({t.values["seed"] for t in trials}) == len(trials)
+    assert all(isinstance(t.values["seed"], int) for t in trials)
+
+
+def test_mass_error_sets_the_true_mass_against_the_belief(tmp_path):
+    for base, belief in ((CYLINDER, 0.5), (CYLINDER.with_name("robust_heavy.yaml"), 0.5)):
+        head = HEAD.replace(str(CYLINDER), str(base))
+        spec = load_spec(_spec(tmp_path, "parameters: {mass_error: {uniform: [-0.5, 0.5]}}",
+                               head))
+        for trial in make_trials(spec):
+            e = trial.values["mass_error"]
+            s = load_scenario(spec.base, trial.overrides)  # what `drake-gait run --set` loads
+            assert s.object.mass == pytest.approx(belief * (1 + e))
+            assert s.controller.object_mass == pytest.approx(belief)
+            assert all(item.count("=") >= 1 and " " not in item.split("=")[0]
+                       for item in trial.overrides)
+
+
+def test_push_is_a_horizontal_window_after_the_base_scenario_s_own(tmp_path):
+    base = CYLINDER.with_name("robust_heavy.yaml")  # has a 2 N push of its own
+    spec = load_spec(_spec(tmp_path, "parameters:\n  push.force: {uniform: [1, 5]}\n"
+                                     "  push.start: {uniform: [2, 10]}\n  push.duration: 5\n",
+                           HEAD.replace(str(CYLINDER), str(base))))
+    for trial in make_trials(spec):
+        own, push = load_scenario(spec.base, trial.overrides).disturbance
+        assert (own.start, own.force) == (30.0, [2.0, 0.0, 0.0])
+        assert push.start == trial.values["push.start"] and push.end == pytest.approx(
+            push.start + 5)
+        assert math.hypot(*push.force[:2]) == pytest.approx(trial.values["push.force"])
+        assert push.force[2] == 0.0
+        assert math.atan2(push.force[1], push.force[0]) % (2 * math.pi) == pytest.approx(
+            trial.values["push.direction"], abs=1e-6)
+
+
+def test_grid_cycles_through_the_product_and_choice_sets_mappings(tmp_path):
+    spec = load_spec(_spec(tmp_path, "parameters:\n"
+                                     "  object.friction: {grid: [0.6, 1.2]}\n"
+                                     "  sensors.tactile_force_noise: {grid: [0.0, 0.1]}\n"
+                                     "  object: {choice: [{shape: sphere, size: [0.04]},"
+                                     " {shape: box, size: [0.06, 0.06, 0.1]}]}\n"
+                                     "  size_scale: {uniform: [0.9, 1.1]}\n",
+                           HEAD.replace("trials: 4", "trials: 8")))
+    trials = make_trials(spec)
+    points = [(t.values["object.friction"], t.values["sensors.tactile_force_noise"])
+              for t in trials]
+    assert points[:4] == [(0.6, 0.0), (0.6, 0.1), (1.2, 0.0), (1.2, 0.1)] == points[4:]
+    for trial in trials:
+        s = load_scenario(spec.base, trial.overrides)
+        chosen = trial.values["object"]
+        assert s.object.shape == chosen["shape"]
+        assert s.object.size == pytest.approx(
+            [trial.values["size_scale"] * x for x in chosen["size"]])
+
+
+# --- one trial's outcome --------------------------------------------------------------------
+
+
+def _outcome(code=0, metrics=None, timed_out=False, tail=()):
+    return {"exit_code": code, "timed_out": timed_out, "wall_time_s": 1.0, "metrics": metrics,
+            "log_tail": list(tail)}
+
+
+HELD = {"dropped": False, "rotation_rad": 7.0, "stopped": "completed"}
+
+
+@pytest.mark.parametrize("outcome, expected", [
+    (_outcome(0, HELD), ("ok", True, "")),
+    (_outcome(0, {**HELD, "rotation_rad": 5.0}), ("ok", False, "rotation 5.00 rad < 6.28 rad")),
+    (_outcome(3, {**HELD, "dropped": True, "drop_time_s": 12.345, "drop_reason": "height"}),
+     ("ok", False, "dropped at 12.35 s (height)")),
+    (_outcome(3, {**HELD, "stopped": "error", "error": "RuntimeError at t = 3 s: boom"}),
+     ("failed", False, "simulation failed: RuntimeError at t = 3 s: boom")),
+    (_outcome(None, None, timed_out=True), ("failed", False, "timed out after 30 s")),
+    (_outcome(143, {**HELD, "stopped": "SIGTERM"}), ("failed", False, "interrupted (SIGTERM)")),
+    (_outcome(-9), ("failed", False, "killed by SIGKILL")),
+    (_outcome(1, None, tail=["Traceback ...", "ImportError: no module x"]),
+     ("failed", False, "exit code 1: ImportError: no module x")),
+    (_outcome(2, None, tail=["drake-gait: object.mass: 5 kg is outside", ""]),
+     ("failed", False, "bad input: object.mass: 5 kg is outside")),
+    (_outcome(0, None), ("failed", False, "no metrics.json (exit code 0)")),
+    ({"error": "KilledWorker: ..."}, ("failed", False, "worker error: KilledWorker: ...")),
+])
+def test_classify_says_why_a_trial_failed(outcome, expected):
+    assert classify(outcome, 30.0, 2 * math.pi) == expected
+
+
+def test_a_run_that_rejects_its_input_is_a_failed_trial(tmp_path):
+    outcome = run_trial(str(CYLINDER), ["object.mass=5"], str(tmp_path / "t"), 60.0)
+    assert outcome["exit_code"] == 2 and outcome["metrics"] is None
+    status, success, reason = classify(outcome, 60.0, 2 * math.pi)
+    assert (status, success) == ("failed", False)
+    assert reason.startswith("bad input: ") and "object.mass" in reason
+    assert "object.mass" in (tmp_path / "t" / "run.log").read_text()
+
+
+# --- sweeps on a LocalCluster ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """sim/sweeps/smoke.yaml, run once on a LocalCluster of 2 workers (3 trials of 2 s)."""
+    out = tmp_path_factory.mktemp("smoke") / "sweep"
+    code = main(["sweep", str(SMOKE), "--out", str(out), "--workers", "2"])
+    return out, code
+
+
+def test_smoke_sweep_writes_a_row_a_run_and_a_report_per_trial(smoke, capsys):
+    out, code = smoke
+    spec = load_spec(SMOKE)
+    rows = _rows(out)
+    assert sorted(r["trial"] for r in rows) == ["0000", "0001", "0002"]
+    assert list(rows[0]) == columns(spec)
+    trials = {t.id: t for t in make_trials(spec)}
+    for row in rows:
+        assert row["status"] == "ok", row["reason"]
+        m = json.loads((out / row["run_dir"] / "metrics.json").read_text())
+        assert float(row["rotation_rad"]) == pytest.approx(m["rotation_rad"])
+        assert row["dropped"] == str(m["dropped"]) and int(row["gait_count"]) == m["gait_count"]
+        assert (row["success"] == "True") == (not m["dropped"] and m["rotation_rad"] >= 0.3)
+        assert float(row["mass_error"]) == trials[row["trial"]].values["mass_error"]
+        assert m["sim_time_s"] == pytest.approx(2.0)
+        assert (out / row["run_dir"] / "run.log").stat().st_size > 0
+        assert not (out / row["run_dir"] / "recording.html").exists()  # --no-recording
+    rate = sum(r["success"] == "True" for r in rows) / 3
+    assert code == (0 if rate >= spec.target else 1)
+    report = (out / "report.md").read_text()
+    assert f"Success rate {100 * rate:.1f} %" in report
+    assert "### mass_error" in report and "### push.force" in report and "trials/0000" in report
+    assert (out / "heatmap.png").stat().st_size > 5_000
+    assert json.loads((out / "sweep.json").read_text())["trials"] == 3
+    # --report-only redraws the same report from results.csv.
+    (out / "report.md").unlink()
+    assert main(["sweep", "--report-only", str(out)]) == code
+    assert (out / "report.md").read_text() == report
+    assert "success rate" in capsys.readouterr().out
+
+
+def test_rerun_resumes_only_the_unfinished_trials(smoke, tmp_path):
+    out = tmp_path / "sweep"
+    shutil.copytree(smoke[0], out)
+    rows = _rows(out)
+    kept = [r for r in rows if r["trial"] != "0001"]
+    with open(out / "results.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(kept)
+        f.write("0001,ok,,Tr")  # the row a killed client was writing
+    stamps = {r["trial"]: (out / r["run_dir"] / "metrics.json").stat().st_mtime_ns for r in kept}
+    (out / "trials" / "0001" / "metrics.json").unlink()
+    main(["sweep", str(SMOKE), "--out", str(out), "--workers", "2"])
+    again = _rows(out)
+    assert sorted(r["trial"] for r in again) == ["0000", "0001", "0002"]
+    assert [r for r in again if r["trial"] != "0001"] == kept
+    for trial, stamp in stamps.items():  # not rerun
+        assert (out / "trials" / trial / "metrics.json").stat().st_mtime_ns == stamp
+    assert (out / "trials" / "0001" / "metrics.json").exists()
+
+
+def test_a_sweep_of_another_spec_is_refused_unless_forced(smoke, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    shutil.copytree(smoke[0], out)
+    changed = _spec(tmp_path, "", SMOKE.read_text().replace("seed: 1", "seed: 2").replace(
+        "../scenarios/cylinder.yaml", str(CYLINDER)))
+    assert main(["sweep", str(changed), "--out", str(out)]) == 2
+    assert "holds a sweep of a different spec" in capsys.readouterr().err
+    assert len(_rows(out)) == 3
+    spec = load_spec(changed)
+    assert prepare_dir(out, spec, make_trials(spec), force=True) == []
+    assert _rows(out) == [] and list((out / "trials").iterdir()) == []
+    assert not (out / "report.md").exists()
+
+
+def test_a_trial_that_times_out_is_recorded_as_failed(tmp_path):
+    out = tmp_path / "sweep"
+    spec = _spec(tmp_path, "overrides: {task.duration: 2.0}\n",
+                 HEAD.replace("trials: 4", "trials: 2").replace("timeout: 60", "timeout: 0.5"))
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2"]) == 1  # below target
+    rows = _rows(out)
+    assert len(rows) == 2
+    for row in rows:
+        assert (row["status"], row["success"]) == ("failed", "False")
+        assert row["reason"] == "timed out after 0.5 s"
+    report = (out / "report.md").read_text()
+    assert "Success rate 0.0 %" in report and "timed out after 0.5 s" in report
