@@ -265,17 +265,18 @@ def _limit_weight(q: float, q_min: float, q_max: float, q_range: float, q_thres:
     return math.log(band_to_limit / max(to_limit, floor)) + 1.0
 
 
-def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01) -> int:
+def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01, exclude=()) -> int:
     """The finger I_b that should break contact next, by §3's rule.
 
     Finger k scores w1 * remaining_grasp_quality(the other three contacts)
     - w2 * finger_manipulability(finger k): the preferred finger has small manipulability (it
     is near its limits) and leaves a large triangle behind. Returns the argmax (the lowest
-    index on a tie).
+    index on a tie) among the fingers not in ``exclude`` (all four when it would leave none).
 
     Args:
         q, q_min, q_max: (4, 3) joint angles and limits (limits may broadcast).
         p_W: (4, 3) row k is finger k's contact point p_WC.
+        exclude: fingers that may not be chosen (the analyzer's rest rule; empty is §3's rule).
 
     §3's other rule, "a finger that is already free continues its gait", needs state and
     belongs to the grasp-quality analyzer system; this function is only the choice among four
@@ -285,11 +286,12 @@ def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01) -> int:
     offset = _normalized_offset(q, q_min, q_max)
     manipulability = -(offset * offset).sum(axis=1)  # finger_manipulability of each finger
     p = _points(p_W, 4)
+    candidates = [k for k in range(4) if k not in exclude] or list(range(4))
     scores = [
         w1 * _two_area(*(p[i] for i in range(4) if i != k)) - w2 * manipulability[k]
-        for k in range(4)
+        for k in candidates
     ]
-    return int(np.argmax(scores))
+    return candidates[int(np.argmax(scores))]
 
 
 def _two_area(a, b, c) -> float:

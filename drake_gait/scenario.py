@@ -110,6 +110,9 @@ class ControllerConfig:
     max_gait_time: float = 1.5
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
     back in contact (an extension: see GraspQualityAnalyzer)."""
+    gait_rest: int = 0
+    """Extension of §3's choice of I_b: a finger that relocated in one of the last
+    ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3)."""
 
     # Velocity-force law (9).
     Kv: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.3])
@@ -140,6 +143,10 @@ class ControllerConfig:
     friction: float = 0.5
     """μ of the controller's friction pyramids: a conservative guess, not the object's."""
     pyramid_edges: int = 4
+    contact_damping: float = 0.0
+    """Extension of §5 (N·s/m): each holding fingertip also feels a viscous force towards the
+    velocity of the object's point it touches (from the tracked twist); 0 is the paper's
+    τ = J_hᵀ f* + N(q) exactly."""
     min_normal_force: float = 1.0
     """Squeeze margin: each holding fingertip pushes at least this hard (N); 0 is the paper's
     QP exactly."""
@@ -451,12 +458,14 @@ def _validate_controller(c: ControllerConfig) -> None:
                 raise ScenarioError(f"controller.{f.name}: every entry must be >= 0, got {value}")
     for name in ("qdot_max", "sigma", "friction", "hold_stiffness"):
         _positive(f"controller.{name}", getattr(c, name))
-    for name in ("w1", "w2", "min_gait_time", "min_hold_time", "max_gait_time",
+    for name in ("w1", "w2", "contact_damping", "min_gait_time", "min_hold_time", "max_gait_time",
                  "gait_normal_force", "min_normal_force", "torque_kp", "torque_ki",
                  "torque_kd", "hold_squeeze"):
         _non_negative(f"controller.{name}", getattr(c, name))
     if c.pyramid_edges < 3:
         raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")
+    if not 0 <= c.gait_rest <= 3:
+        raise ScenarioError(f"controller.gait_rest: must be 0 to 3, got {c.gait_rest}")
 
 
 def _positive(name: str, value: float) -> None:

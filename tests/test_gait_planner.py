@@ -105,6 +105,24 @@ def test_torque_is_the_velocity_force_law_with_gravity(hand, p_TC):
     assert np.abs(qdot_des).max() > cfg.sigma  # the ticks moved it
 
 
+@pytest.mark.parametrize("f_act", [5.0, 0.0], ids=["squeezing", "unloaded"])
+def test_force_term_is_saturated_at_f_des(hand, p_TC, f_act):
+    """A gait that starts from a firm hold eases off by at most f_des; an unloaded fingertip
+    pushes with the whole f_des, unsaturated."""
+    dut, context, cfg = _make(hand, p_TC, breaking_finger=1)
+    _set(dut, context, normal_force=[1.5, f_act, 1.5, 1.5])
+    tau = _out(dut, context, "tau")
+    J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 1, cfg)
+    s = finger_slice(1)
+    error = -cfg.gait_normal_force if f_act > cfg.gait_normal_force else cfg.gait_normal_force
+    expected = (
+        np.multiply(cfg.Kv, _out(dut, context, "qdot_des"))  # the finger is at rest
+        + np.multiply(cfg.Kf, J.T @ n) * error
+        + hand.gravity_compensation()[s]
+    )
+    np.testing.assert_allclose(tau[s], expected, rtol=1e-12, atol=1e-15)
+
+
 def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC):
     # A small (8b) bound, so that both the box and the rate limit bind within a few ticks.
     dut, context, cfg = _make(hand, p_TC, qdot_max=0.007, keep_grasp_plane=False)
@@ -190,26 +208,31 @@ def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypat
         np.testing.assert_allclose(previous, qdot_des, atol=1e-12)
 
 
-def test_out_of_contact_slows_down_and_pushes_along_the_last_known_normal(hand, p_TC):
+def test_out_of_contact_slows_down_and_pushes_towards_the_holding_fingers(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC)
     _tick(dut, context, cfg.period)
-    n_known = dut.memory(context)["n_W"]
     qdot_prev = np.array([0.004, -0.001, 0.003])
     dut.set_memory(context, qdot_prev=qdot_prev)
     _set(dut, context, in_contact=[0, 1, 1, 1], normal_force=[0.0, 1.5, 1.5, 1.5])
     qdot_des = _out(dut, context, "qdot_des")
     hand.update(BENCH_POSTURE)
+    p_W = np.array([contact_in_world(hand.X_WT(j), p_TC[3 * j : 3 * j + 3])[0]
+                    for j in range(1, 4)])
+    toward = p_W.mean(axis=0) - hand.X_WT(0).translation()
+    n = toward / np.linalg.norm(toward)
     J = hand.jacobian(0)  # at the sphere's centre: no contact location
-    a = J.T @ n_known
-    projected = qdot_prev - a * (a @ qdot_prev) / (a @ a)
+    a = J.T @ n
+    rows = np.vstack([a, J.T @ np.cross(p_W[1] - p_W[0], p_W[2] - p_W[0])])
+    basis = np.linalg.qr(rows.T)[0].T  # (8c) and the grasp plane, as the planner projects
+    projected = qdot_prev - basis.T @ (basis @ qdot_prev)
     np.testing.assert_allclose(qdot_des, projected - np.clip(projected, -cfg.sigma, cfg.sigma),
                                atol=1e-15)
-    v = np.zeros(3)
-    expected = (np.asarray(cfg.Kv) * (qdot_des - v)
-                + np.asarray(cfg.Kf) * (J.T @ n_known) * cfg.gait_normal_force
+    expected = (np.asarray(cfg.Kv) * qdot_des  # the finger is at rest
+                + np.asarray(cfg.Kf) * a * cfg.gait_normal_force
                 + hand.gravity_compensation()[0:3])
     np.testing.assert_allclose(_out(dut, context, "tau")[0:3], expected, atol=1e-12)
     assert _out(dut, context, "lp_failures") == 0
+
 
 def test_changing_breaking_finger_resets_qdot_prev(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC)

@@ -88,6 +88,29 @@ def test_torque_is_jacobian_transpose_of_f_plus_gravity(hand, p_TC):
     assert np.abs(out["tau"] - N).max() > 1e-2  # the contact forces matter
 
 
+def test_contact_damping_brakes_a_fingertip_sliding_on_the_object(hand, p_TC):
+    """With the object turning about z and the hand at rest, each holding fingertip feels
+    D (ω × (p_C − p_O)) on top of f*: τ − (J_hᵀ f* + N) is exactly that force through Jᵀ."""
+    w = np.array([0.0, 0.0, 0.2])
+    damped = dc.replace(CONFIG, contact_damping=40.0)
+    out = {}
+    for name, config in (("plain", CONFIG), ("damped", damped)):
+        dut, context = make(hand, p_TC, config=config)
+        dut.GetInputPort("V_WO").FixValue(context, SpatialVelocity(w, np.zeros(3)))
+        out[name] = outputs(dut, context)
+    np.testing.assert_allclose(out["damped"]["f"], out["plain"]["f"], atol=1e-12)
+    other, p_WC, _ = contacts(p_TC)
+    f = out["plain"]["f"].reshape(4, 3)
+    for k in range(4):
+        J = other.jacobian(k, p_TC.reshape(4, 3)[k])
+        s = finger_slice(k)
+        extra = J.T @ (40.0 * np.cross(w, p_WC[k]))  # the object's origin is at W's
+        np.testing.assert_allclose(out["damped"]["tau"][s] - out["plain"]["tau"][s], extra,
+                                   rtol=1e-9, atol=1e-12)
+        assert np.abs(extra).max() > 1e-3
+        assert np.allclose(out["plain"]["tau"][s], J.T @ f[k] + other.gravity_compensation()[s])
+
+
 def test_forces_balance_the_believed_weight_inside_the_cones(hand, p_TC):
     dut, context = make(hand, p_TC)
     out = outputs(dut, context)

@@ -317,6 +317,18 @@ def test_breaking_finger_is_the_one_near_its_limits():
     assert choose_breaking_finger(q, q_min, q_max, square) == 0
 
 
+def test_breaking_finger_skips_the_excluded_fingers():
+    q_min, q_max = np.full((4, 3), -1.0), np.full((4, 3), 1.0)
+    q = np.zeros((4, 3))
+    q[2], q[0] = [0.9, -0.8, 0.1], [0.5, 0.5, 0.0]  # finger 2 nearest its limits, then 0
+    side = 0.05
+    square = np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float)
+    assert choose_breaking_finger(q, q_min, q_max, square, exclude=[2]) == 0
+    assert choose_breaking_finger(q, q_min, q_max, square, exclude=[2, 0]) in (1, 3)
+    # Excluding every finger leaves the paper's choice.
+    assert choose_breaking_finger(q, q_min, q_max, square, exclude=[0, 1, 2, 3]) == 2
+
+
 def test_breaking_finger_leaves_the_biggest_triangle_at_equal_manipulability():
     q_min, q_max = np.full((4, 3), -1.0), np.full((4, 3), 1.0)
     q = np.full((4, 3), 0.3)

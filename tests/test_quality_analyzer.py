@@ -161,6 +161,26 @@ def test_the_gaiting_finger_continues(hand, p_TC):
     assert _out(dut, context, "quality")[1] == pytest.approx(Q_o, rel=1e-12)
 
 
+@pytest.mark.parametrize("rest", [0, 1, 3])
+def test_the_rest_rule_keeps_recent_fingers_from_gaiting_again(hand, p_TC, rest):
+    """The posture stays the same, so the paper's rule (rest 0) picks the same finger every
+    gait; with ``gait_rest`` = n the last n gaits' fingers are skipped."""
+    dut, context, cfg = _make(hand, p_TC, gait_rest=rest, **LOW_QUALITY)
+    fingers = []
+    for _ in range(6):
+        _run_until_mode(dut, context, cfg, GAIT)
+        fingers.append(int(_out(dut, context, "breaking_finger")))
+        _set(dut, context, quality_rate=0.0)
+        _run_until_mode(dut, context, cfg, HOLD)
+    if rest == 0:
+        assert len(set(fingers)) == 1
+    else:
+        for i in range(rest, len(fingers)):
+            assert fingers[i] not in fingers[i - rest : i]
+    if rest == 3:
+        assert sorted(fingers[:4]) == [0, 1, 2, 3]  # a round robin
+
+
 @pytest.mark.parametrize("rate", [0.0, DELTA / 2, np.nan], ids=["zero", "below_delta", "nan"])
 def test_stops_when_rate_is_small_and_finger_back_after_min_gait_time(hand, p_TC, rate):
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)

@@ -20,13 +20,12 @@ from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.timing import TickTimer
 
-# Layout of the memory group of the discrete state: [qdot_des_prev (3), finger, n_W (3)]. The
+# Layout of the memory group of the discrete state: [qdot_des_prev (3), finger]. The
 # failure count and the last tick's Q̇ are groups of their own, exported as state output ports
 # (no Python runs to read them: the run's monitor reads the count after every plant step).
 _QDOT = slice(0, 3)
 _FINGER = 3
-_NORMAL = slice(4, 7)
-_STATE_SIZE = 7
+_STATE_SIZE = 4
 
 
 class PlannerTick(NamedTuple):
@@ -40,22 +39,20 @@ class PlannerTick(NamedTuple):
     """g . qdot_des, the predicted Q̇ of eq. (7); NaN when no finger gaits."""
     finger: int
     """The gaiting finger I_b, −1 when idle."""
-    n_W: np.ndarray
-    """(3,) the contact normal used, into the object, world frame (zeros when idle)."""
     failed: bool
     """The LP (8) failed (or an input was not finite) this tick."""
 
 
 def _idle_tick() -> PlannerTick:
-    return PlannerTick(np.zeros(N_FINGERS * N_JOINTS), np.zeros(3), np.nan, -1, np.zeros(3), False)
+    return PlannerTick(np.zeros(N_FINGERS * N_JOINTS), np.zeros(3), np.nan, -1, False)
 
 
 _IDLE = _idle_tick()
 """The tick of every control period in which all four fingers hold (read-only, shared)."""
-for _array in (_IDLE.tau, _IDLE.qdot_des, _IDLE.n_W):
+for _array in (_IDLE.tau, _IDLE.qdot_des):
     _array.flags.writeable = False
-_IDLE_MEMORY = np.array([0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
-"""The memory group after an idle tick (no finger, q̇_prev and n_W zero)."""
+_IDLE_MEMORY = np.array([0.0, 0.0, 0.0, -1.0])
+"""The memory group after an idle tick (no finger, q̇_prev zero)."""
 
 
 class FingerGaitPlanner(LeafSystem):
@@ -68,8 +65,7 @@ class FingerGaitPlanner(LeafSystem):
     - g from eq. (7) (``quality.quality_rate_gradient``) with the other three tactile contact
       points as the static ones and p_free the fingertip's contact point (sphere centre when
       not in contact), as in ``GraspQualityAnalyzer``;
-    - n_Ib: the tactile normal when in contact, else the last one known for this finger, else
-      (a finger that starts a gait out of contact) the unit vector from the fingertip centre
+    - n_Ib: the tactile normal when in contact, else the unit vector from the fingertip centre
       towards the centroid of the other three contact points — inferred from the hand alone;
     - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
       q̇_prev is the previous tick's command of the *same* finger (zeros after I_b changed).
@@ -84,7 +80,7 @@ class FingerGaitPlanner(LeafSystem):
     With I_b < 0 (all four hold) τ = 0, q̇_des = 0 and Q̇ = NaN. A non-finite input while
     gaiting counts as a failure: τ = 0, q̇_des ramps towards zero, Q̇ = NaN.
 
-    The periodic update (every ``config.period``) stores q̇_des, I_b, n_Ib and the failure
+    The periodic update (every ``config.period``) stores q̇_des, I_b and the failure
     count; the outputs are computed from the inputs and that memory, so they serve the plant
     at every step between two ticks without moving q̇_prev more than once per tick.
 
@@ -154,26 +150,23 @@ class FingerGaitPlanner(LeafSystem):
         self.DeclareStateOutputPort("last_quality_rate", self._last_rate)
         self.DeclareStateOutputPort("lp_failures", self._failures)
 
-    def set_memory(self, context, qdot_prev=None, finger=None, n_W=None, lp_failures=None):
+    def set_memory(self, context, qdot_prev=None, finger=None, lp_failures=None):
         """Overwrites parts of the planner's memory in ``context`` (tests, benchmarks)."""
         x = self._state(context).copy()
         if qdot_prev is not None:
             x[_QDOT] = qdot_prev
         if finger is not None:
             x[_FINGER] = finger
-        if n_W is not None:
-            x[_NORMAL] = n_W
         context.SetDiscreteState(self._state_index, x)
         if lp_failures is not None:
             context.SetDiscreteState(self._failures, [float(lp_failures)])
 
     def memory(self, context) -> dict:
-        """The stored q̇_prev, finger, n_W and failure count, by name."""
+        """The stored q̇_prev, finger and failure count, by name."""
         x = self._state(context)
         return {
             "qdot_prev": x[_QDOT].copy(),
             "finger": int(x[_FINGER]),
-            "n_W": x[_NORMAL].copy(),
             "lp_failures": int(context.get_discrete_state(self._failures).GetAtIndex(0)),
         }
 
@@ -194,7 +187,6 @@ class FingerGaitPlanner(LeafSystem):
         x = self._state(context)
         same_finger = int(x[_FINGER]) == k
         qdot_prev = x[_QDOT] if same_finger else np.zeros(3)
-        n_prev = x[_NORMAL] if same_finger else np.zeros(3)
         cfg = self._config
 
         hand_state = self._hand_state.Eval(context)
@@ -203,7 +195,7 @@ class FingerGaitPlanner(LeafSystem):
         p_TC = self._p_TC.Eval(context)
         if not np.isfinite(np.concatenate((hand_state, in_contact, f_n, p_TC))).all():
             return PlannerTick(
-                np.zeros(N_FINGERS * N_JOINTS), self._ramp(qdot_prev), np.nan, k, n_prev, True
+                np.zeros(N_FINGERS * N_JOINTS), self._ramp(qdot_prev), np.nan, k, True
             )
 
         n_q = N_FINGERS * N_JOINTS
@@ -230,9 +222,11 @@ class FingerGaitPlanner(LeafSystem):
         )
         if touching:
             n = n_W[k]
-        elif np.linalg.norm(n_prev) > 0.0:
-            n = n_prev
         else:
+            # Off the surface, the object is where the three holding fingers hold it: towards
+            # their centroid. (The last sensed normal goes stale as the object turns on: a
+            # fingertip pushed along it was measured to miss the object and drift to its limits,
+            # and its gait never ended.)
             toward = p_static.mean(axis=0) - p_W[k]
             n = toward / max(np.linalg.norm(toward), 1e-12)
         a = J.T @ n
@@ -261,13 +255,16 @@ class FingerGaitPlanner(LeafSystem):
             failed = False
             qdot_des = self._ramp(qdot_prev)
 
+        # The force error is saturated at ±f_des: a fingertip that held the object with several
+        # newtons at the start of its gait would otherwise spring off the surface (it was off
+        # for ~0.5 s of every gait, measured) instead of easing down to f_des.
+        f_des = cfg.gait_normal_force
+        f_error = min(max(f_des - f_n[k], -f_des), f_des)
         tau = np.zeros(n_q)
         tau[s] = (
-            self._Kv * (qdot_des - v[s])
-            + self._Kf * a * (cfg.gait_normal_force - f_n[k])
-            + hand.gravity_compensation()[s]
+            self._Kv * (qdot_des - v[s]) + self._Kf * a * f_error + hand.gravity_compensation()[s]
         )
-        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, n, failed)
+        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed)
 
     def _ramp(self, qdot_prev):
         """One tick of (8d)'s rate limit from qdot_prev towards rest."""
@@ -282,7 +279,6 @@ class FingerGaitPlanner(LeafSystem):
             x = np.empty(_STATE_SIZE)
             x[_QDOT] = tick.qdot_des
             x[_FINGER] = tick.finger
-            x[_NORMAL] = tick.n_W
             discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
             discrete_state.get_mutable_vector(self._last_rate).SetAtIndex(0, tick.quality_rate)
             if tick.failed:

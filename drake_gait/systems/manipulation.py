@@ -19,6 +19,7 @@ from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_gait.force_qp import ContactForceQp
+from drake_gait.gait_lp import cross3
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel
 from drake_gait.impedance import (
     ImpedanceGains,
@@ -244,12 +245,24 @@ class ManipulationController(LeafSystem):
         last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
         N = hand.gravity_compensation()
         tau = N.copy()
+        damping = self._config.contact_damping
+        if damping > 0.0 and object_ok:
+            w_WO, v_WO = V_WO.rotational(), V_WO.translational()
         for k in range(N_FINGERS):
             s = slice(N_JOINTS * k, N_JOINTS * (k + 1))
             if k == I_b:
                 tau[s] = 0.0  # the breaking finger: the planner's torque replaces this one
             elif active[k]:
-                tau[s] += f[k] @ hand.jacobian(k, p_TC[k])  # J_kᵀ f*_k
+                J = hand.jacobian(k, p_TC[k])
+                force = f[k]
+                if damping > 0.0 and object_ok:
+                    # Slip damping: a viscous force on the fingertip towards the velocity of
+                    # the object's point it touches (tracked twist), so a fingertip that
+                    # slides on the object is braked rather than carried on by its own
+                    # inertia.
+                    v_obj = v_WO + cross3(w_WO, p_WC[k] - p_WO)
+                    force = force + damping * (v_obj - J @ x[N_Q + N_JOINTS * k:][:N_JOINTS])
+                tau[s] += force @ J  # J_kᵀ f*_k
             else:
                 n = self._closing_direction(k, last_normal[k], p_WO)
                 if n is not None:

@@ -140,6 +140,8 @@ class GraspQualityAnalyzer(LeafSystem):
         self._quality = self.DeclareDiscreteState(np.full(3, np.nan))
         """[Q_h, Q_o, Q] of the last tick."""
         self._faults = self.DeclareDiscreteState([0.0])
+        self._recent = self.DeclareDiscreteState(np.full(3, -1.0))
+        """The fingers of the last three gaits, the latest first (−1: none yet)."""
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
 
         self.DeclareStateOutputPort("breaking_finger", self._breaking)
@@ -176,8 +178,10 @@ class GraspQualityAnalyzer(LeafSystem):
             p_W = contact_points(hand, p_TC, in_contact)[0]
             gaiting = mode == GAIT
             if not gaiting:
+                recent = xd.get_vector(self._recent).get_value()
                 k = quality.choose_breaking_finger(
-                    q.reshape(N_FINGERS, N_JOINTS), self._q_min, self._q_max, p_W, cfg.w1, cfg.w2
+                    q.reshape(N_FINGERS, N_JOINTS), self._q_min, self._q_max, p_W, cfg.w1, cfg.w2,
+                    exclude=recent[: cfg.gait_rest].astype(int).tolist(),
                 )
             Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
             Q_o = quality.object_grasp_quality(p_W[self._others[k]], p_W[k])
@@ -195,6 +199,8 @@ class GraspQualityAnalyzer(LeafSystem):
                 ):
                     self._set_mode(discrete_state, GAIT, k, t)
                     discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
+                    discrete_state.get_mutable_vector(self._recent).SetFromVector(
+                        np.concatenate(([k], recent[:-1])))
             else:
                 # Q̇ < δ must hold for a whole stop_window: a single tick's dip (the LP's
                 # vertex switching, a tactile blip) does not end a gait that still gains.
