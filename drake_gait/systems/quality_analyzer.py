@@ -54,7 +54,8 @@ class GraspQualityAnalyzer(LeafSystem):
 
     - Q_h = hand_manipulability(q) over all twelve joints (1);
     - the candidate I_b is the gaiting finger while a gait runs (§3: "that finger will continue
-      its gaits"), else ``quality.choose_breaking_finger`` of the four contact points;
+      its gaits"), else ``quality.choose_breaking_finger`` of the four contact points, leaving
+      out the fingers of the last ``config.gait_rest`` gaits (an extension; 0 is §3's rule);
     - Q_o = 2 Area(hull(the other three contact points, proj(p_free))) (2), p_free the
       candidate's tactile contact point, or its fingertip-sphere centre when it is not in
       contact; Q = w1 Q_o + w2 Q_h (3).
