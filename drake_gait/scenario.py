@@ -98,8 +98,12 @@ class ControllerConfig:
     """How long (s) Q̇ < δ must hold before a gait ends (hysteresis)."""
     qdot_max: float = 1.0
     """(8b): |q̇| ≤ qdot_max (rad/s)."""
-    sigma: float = 0.002
-    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s)."""
+    sigma: float = 0.003
+    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s). §6.2 has 0.002 (1 rad/s² at this
+    period): a relocation then spent its first second accelerating and ended at max_gait_time
+    before its finger was back near mid-range (with 0.003 and a 2.5 s max_gait_time, 3 of 8
+    noisy 35 s cylinder runs turned a full turn, against 2 of 8 with 0.002 and 1.5 s; 0.004 to
+    0.01 were worse — measured)."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the plane of the three
     holding contacts (FingerGaitPlanner explains why); false is the paper's LP exactly."""
@@ -107,12 +111,14 @@ class ControllerConfig:
     """Hysteresis: a gait lasts at least this long (s) before it may end..."""
     min_hold_time: float = 0.2
     """...and the four fingers hold at least this long (s) before the next gait starts."""
-    max_gait_time: float = 1.5
+    max_gait_time: float = 2.5
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
-    back in contact (an extension: see GraspQualityAnalyzer)."""
+    back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
     gait_rest: int = 0
     """Extension of §3's choice of I_b: a finger that relocated in one of the last
-    ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3)."""
+    ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:
+    with 2, 0 of 4 noisy cylinder runs turned a full turn against 1 of the same 4 without
+    (measured); it stays for campaigns over the choice rule."""
 
     # Velocity-force law (9).
     Kv: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.3])
@@ -146,7 +152,8 @@ class ControllerConfig:
     contact_damping: float = 0.0
     """Extension of §5 (N·s/m): each holding fingertip also feels a viscous force towards the
     velocity of the object's point it touches (from the tracked twist); 0 is the paper's
-    τ = J_hᵀ f* + N(q) exactly."""
+    τ = J_hᵀ f* + N(q) exactly. Off by default: 50 made no measurable difference over 4 noisy
+    cylinder runs (1 full turn of 4, as without)."""
     min_normal_force: float = 1.0
     """Squeeze margin: each holding fingertip pushes at least this hard (N); 0 is the paper's
     QP exactly."""
