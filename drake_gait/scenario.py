@@ -117,8 +117,8 @@ class ControllerConfig:
     gait_rest: int = 0
     """Extension of §3's choice of I_b: a finger that relocated in one of the last
     ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:
-    with 2, 0 of 4 noisy cylinder runs turned a full turn against 1 of the same 4 without
-    (measured); it stays for campaigns over the choice rule."""
+    with 2, four noisy 35 s cylinder runs held 18 s on average against 29 s without (measured);
+    it stays for campaigns over the choice rule."""
 
     # Velocity-force law (9).
     Kv: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.3])
@@ -152,8 +152,9 @@ class ControllerConfig:
     contact_damping: float = 0.0
     """Extension of §5 (N·s/m): each holding fingertip also feels a viscous force towards the
     velocity of the object's point it touches (from the tracked twist); 0 is the paper's
-    τ = J_hᵀ f* + N(q) exactly. Off by default: 50 made no measurable difference over 4 noisy
-    cylinder runs (1 full turn of 4, as without)."""
+    τ = J_hᵀ f* + N(q) exactly. Off by default: with fast gaits (σ 0.006) 50 raised the mean
+    hold of four noisy 35 s cylinder runs from 13 to 24 s, but with the default gaits it did not
+    add a full turn (measured)."""
     min_normal_force: float = 1.0
     """Squeeze margin: each holding fingertip pushes at least this hard (N); 0 is the paper's
     QP exactly."""
