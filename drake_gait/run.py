@@ -183,7 +183,7 @@ def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
     wall_start = time.perf_counter()
     # The resolved scenario (every default and override), so a run can be redone and reported.
     text = yaml_dump_typed(scenario)
-    _atomic_write(out / "scenario.yaml", lambda f: f.write(text.encode()))
+    atomic_write(out / "scenario.yaml", lambda f: f.write(text.encode()))
     with _Signals() as signals:
         recording_error = None
         if meshcat is None and record:
@@ -361,7 +361,7 @@ def collect_log(handles: Handles, root) -> dict:
     }
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
     """Calls ``write(f)`` on a binary file beside ``path``, syncs it and renames it onto
     ``path``: a reader (or a run killed meanwhile) sees the old file or the new one, never a
     part of one."""
@@ -392,7 +392,7 @@ def write_outputs(out: Path, log: dict, metrics: dict, handles: Handles,
         except Exception as e:
             failed[name] = " ".join(f"{type(e).__name__}: {e}".split())
 
-    attempt("log.npz", lambda: _atomic_write(
+    attempt("log.npz", lambda: atomic_write(
         out / "log.npz", lambda f: np.savez_compressed(f, **log)))
     attempt("figures", lambda: _write_figures(out, log))
     if meshcat is not None and handles.visualizer is not None:
@@ -400,15 +400,15 @@ def write_outputs(out: Path, log: dict, metrics: dict, handles: Handles,
             handles.visualizer.StopRecording()
             handles.visualizer.PublishRecording()
             html = meshcat.StaticHtml()
-            _atomic_write(out / "recording.html", lambda f: f.write(html.encode()))
+            atomic_write(out / "recording.html", lambda f: f.write(html.encode()))
         attempt("recording.html", recording)
     if error_log is not None:
-        attempt("error.log", lambda: _atomic_write(
+        attempt("error.log", lambda: atomic_write(
             out / "error.log", lambda f: f.write(error_log.encode())))
     if failed:
         metrics["output_errors"] = {**metrics.get("output_errors", {}), **failed}
     text = json.dumps(json_safe(metrics), indent=2, allow_nan=False) + "\n"
-    attempt("metrics.json", lambda: _atomic_write(
+    attempt("metrics.json", lambda: atomic_write(
         out / "metrics.json", lambda f: f.write(text.encode())))
     return failed
 

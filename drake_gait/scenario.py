@@ -232,6 +232,17 @@ class Scenario:
         return self.object.mass if m is None else m
 
 
+def read_utf8(path: Path, error: type[ValueError] = ScenarioError) -> str:
+    """The text of ``path``, or ``error`` with a one-line message when it cannot be read or is
+    not UTF-8 (scenarios and sweep specs alike)."""
+    try:
+        return path.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise error(f"{path}: cannot read ({e.strerror or e})") from None
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
+
+
 def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> Scenario:
     """Loads ``path`` (None: the defaults), applies ``key.path=value`` overrides, validates.
 
@@ -242,14 +253,8 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
     scenario = Scenario()
     if path is not None:
         path = Path(path)
-        try:
-            text = path.read_bytes().decode("utf-8")
-        except OSError as e:
-            raise ScenarioError(f"{path}: cannot read ({e.strerror or e})") from None
-        except UnicodeDecodeError as e:
-            raise ScenarioError(
-                f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
-        tree = _parse_yaml(text, f"{path}", f"{path}")
+        text = read_utf8(path)
+        tree = parse_yaml(text, f"{path}", f"{path}")
         scenario = _load_layer(tree, text, scenario, str(path))
     for item in overrides:
         key, sep, value = item.partition("=")
@@ -258,7 +263,7 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
             raise ScenarioError(
                 f"--set {item}: expected key.path=value, e.g. object.mass=0.6")
         where = f"--set {item}"
-        tree = _parse_yaml(value.strip(), key, where)
+        tree = parse_yaml(value.strip(), key, where)
         for part in reversed(key.split(".")):
             tree = {part: tree}
         scenario = _load_layer(tree, yaml.safe_dump(tree), scenario, where)
@@ -269,7 +274,7 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def _parse_yaml(text: str, what: str, where: str):
+def parse_yaml(text: str, what: str, where: str):
     """The raw YAML tree of ``text`` (Drake's loader); a parse error names line and column."""
     try:
         return yaml_load_data(text)

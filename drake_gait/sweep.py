@@ -54,8 +54,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from drake_gait.run import EXIT_BAD_INPUT, EXIT_DROPPED, EXIT_OK, EXIT_SIGNAL, _atomic_write
-from drake_gait.scenario import Scenario, ScenarioError, _parse_yaml, load_scenario
+from drake_gait.run import EXIT_BAD_INPUT, EXIT_DROPPED, EXIT_OK, EXIT_SIGNAL, atomic_write
+from drake_gait.scenario import Scenario, ScenarioError, load_scenario, parse_yaml, read_utf8
 
 EXIT_BELOW_TARGET = 1
 EXIT_INTERRUPTED = EXIT_SIGNAL[signal.SIGINT]
@@ -147,13 +147,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     """Reads and checks the sweep spec at ``path``. Raises SweepError with a one-line message
     naming the file and the field for every bad input, like :func:`load_scenario`."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as e:
-        raise SweepError(f"{path}: cannot read ({e.strerror or e})") from None
-    except UnicodeDecodeError as e:
-        raise SweepError(f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
-    spec = parse_spec(text, path)
+    spec = parse_spec(read_utf8(path, SweepError), path)
     if not spec.base.is_file():
         raise SweepError(f"{path}: base: no scenario file {spec.base}")
     return spec
@@ -165,7 +159,7 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     :func:`check_trials`'s job, since that needs the base scenario."""
     where = str(path)
     try:
-        tree = _parse_yaml(text, where, where)
+        tree = parse_yaml(text, where, where)
     except ScenarioError as e:
         raise SweepError(str(e)) from None
 
@@ -666,7 +660,7 @@ def write_results(path: Path, header: list[str], rows: list[dict]) -> None:
     writer = csv.DictWriter(text, fieldnames=header, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    _atomic_write(path, lambda f: f.write(text.getvalue().encode()))
+    atomic_write(path, lambda f: f.write(text.getvalue().encode()))
 
 
 def append_result(path: Path, header: list[str], row: dict) -> None:
@@ -721,7 +715,7 @@ def prepare_dir(out: Path, spec: SweepSpec, trials: list[Trial], force: bool) ->
         results.unlink()
     try:
         (out / "trials").mkdir(parents=True, exist_ok=True)
-        _atomic_write(meta_path, lambda f: f.write((json.dumps(meta, indent=1) + "\n").encode()))
+        atomic_write(meta_path, lambda f: f.write((json.dumps(meta, indent=1) + "\n").encode()))
     except OSError as e:
         raise SweepError(f"--out {out}: cannot write there ({e.strerror or e})") from None
     header = columns(spec)
@@ -963,7 +957,7 @@ def draw_heatmap(heat: dict, path: Path) -> None:
     ax.set_title(f"success rate ({int(counts[..., 0].sum())} trials)")
     fig.colorbar(image, ax=ax, label="success rate")
     fig.tight_layout()
-    _atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=120))
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=120))
 
 
 def format_report(spec: SweepSpec, s: dict, out: Path) -> str:
@@ -1037,7 +1031,7 @@ def write_report(spec: SweepSpec, rows: list[dict], out: Path, stream=sys.stdout
     else:
         heatmap.unlink(missing_ok=True)
     text = format_report(spec, s, out)
-    _atomic_write(out / "report.md", lambda f: f.write(text.encode()))
+    atomic_write(out / "report.md", lambda f: f.write(text.encode()))
     if stream:
         verdict = "met" if s["met"] else ("NOT met" if s["complete"] else "not judged")
         stream.write(f"success rate {100 * s['rate']:.1f} % ({s['successes']} of "

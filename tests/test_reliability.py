@@ -24,7 +24,7 @@ from drake_gait.metrics import (
     drop_time,
     json_safe,
 )
-from drake_gait.run import OUTPUTS, _atomic_write, run_scenario
+from drake_gait.run import OUTPUTS, atomic_write, run_scenario
 from drake_gait.scenario import load_scenario
 from drake_gait.systems import disturbance as disturbance_module
 from drake_gait.systems.object_tracker import ObjectTracker
@@ -308,14 +308,14 @@ def test_metrics_of_a_run_stopped_at_its_first_sample_are_valid_json():
 
 def test_atomic_write_never_leaves_a_partial_file(tmp_path):
     path = tmp_path / "metrics.json"
-    _atomic_write(path, lambda f: f.write(b'{"old": true}'))
+    atomic_write(path, lambda f: f.write(b'{"old": true}'))
 
     def dies_halfway(f):
         f.write(b'{"new": ')
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        _atomic_write(path, dies_halfway)
+        atomic_write(path, dies_halfway)
     assert json.loads(path.read_text()) == {"old": True}
     assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]
 
