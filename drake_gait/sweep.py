@@ -811,7 +811,8 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
             with _sigint_ignored():
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR))
+                    # Its dashboard on a free port: two sweeps at once must not collide.
+                    dashboard_address=":0", silence_logs=logging.ERROR))
             client = stack.enter_context(Client(cluster))
         if progress:
             where = scheduler or f"a local cluster of {workers} workers"
