@@ -84,6 +84,22 @@ def _hand_state_jitter(q: np.ndarray, rng) -> np.ndarray:
     return np.concatenate([q + rng.normal(0.0, 1e-5, len(q)), rng.normal(0.0, 1e-3, len(q))])
 
 
+def _fixed_context(system, q: np.ndarray, **inputs):
+    """A context of ``system`` with ``hand_state`` fixed to [q, 0] and every other named input
+    port to its value; returns it and the hand state's FixedInputPortValue."""
+    context = system.CreateDefaultContext()
+    state = system.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(len(q))])
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(context, value)
+    return context, state
+
+
+def _time_jittered(n: int, state, q: np.ndarray, rng, work) -> dict:
+    """Times ``work()`` n times, the hand ``state`` moved by a hair (untimed) before each."""
+    return _time_each(n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
+                      work)
+
+
 def micro_benchmarks(n: int = 2000) -> dict:
     """Times the controller's pieces ``n`` times each; every result {median, p99, max} in ms.
 
@@ -105,19 +121,14 @@ def micro_benchmarks(n: int = 2000) -> dict:
 
     # FingerGaitPlanner, finger 0 gaiting, mid-gait.
     planner = FingerGaitPlanner(hand, config)
-    context = planner.CreateDefaultContext()
-    planner.GetInputPort("in_contact").FixValue(context, np.ones(N_FINGERS))
-    planner.GetInputPort("normal_force").FixValue(context, [0.4, 1.5, 1.5, 1.5])
-    planner.GetInputPort("p_TC").FixValue(context, p_TC)
-    planner.GetInputPort("breaking_finger").FixValue(context, [0.0])
-    state = planner.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(12)])
+    context, state = _fixed_context(planner, q, in_contact=np.ones(N_FINGERS),
+                                    normal_force=[0.4, 1.5, 1.5, 1.5], p_TC=p_TC,
+                                    breaking_finger=[0.0])
     # A few ticks of memory, so that (8d)'s box is away from zero.
     for _ in range(10):
         context.SetDiscreteState(planner.EvalUniquePeriodicDiscreteUpdate(context))
     tau = planner.GetOutputPort("tau")
-    results["planner_tick"] = _time_each(
-        n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
-        lambda: tau.Eval(context))
+    results["planner_tick"] = _time_jittered(n, state, q, rng, lambda: tau.Eval(context))
 
     # The same LP the planner solved, from its own coefficients.
     hand.update(q)
@@ -137,35 +148,23 @@ def micro_benchmarks(n: int = 2000) -> dict:
 
     # GraspQualityAnalyzer, all four holding (the choice of I_b runs every tick).
     analyzer = GraspQualityAnalyzer(hand, config)
-    context = analyzer.CreateDefaultContext()
-    analyzer.GetInputPort("in_contact").FixValue(context, np.ones(N_FINGERS))
-    analyzer.GetInputPort("normal_force").FixValue(context, np.full(N_FINGERS, 1.5))
-    analyzer.GetInputPort("p_TC").FixValue(context, p_TC)
-    analyzer.GetInputPort("quality_rate").FixValue(context, [np.nan])
-    state = analyzer.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(12)])
-    results["analyzer_tick"] = _time_each(
-        n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
-        lambda: analyzer.EvalUniquePeriodicDiscreteUpdate(context))
+    context, state = _fixed_context(analyzer, q, in_contact=np.ones(N_FINGERS),
+                                    normal_force=np.full(N_FINGERS, 1.5), p_TC=p_TC,
+                                    quality_rate=[np.nan])
+    results["analyzer_tick"] = _time_jittered(
+        n, state, q, rng, lambda: analyzer.EvalUniquePeriodicDiscreteUpdate(context))
 
     # ManipulationController, all four holding the object at its desired pose while it turns.
     manipulation = ManipulationController(hand, config, MASS)
-    context = manipulation.CreateDefaultContext()
-    manipulation.GetInputPort("in_contact").FixValue(context, np.ones(N_FINGERS))
-    manipulation.GetInputPort("p_TC").FixValue(context, p_TC)
-    manipulation.GetInputPort("breaking_finger").FixValue(context, [-1.0])
-    manipulation.GetInputPort("X_WO").FixValue(context, RigidTransform())
-    manipulation.GetInputPort("X_WOd").FixValue(context, RigidTransform())
-    manipulation.GetInputPort("V_WO").FixValue(context, SpatialVelocity.Zero())
-    manipulation.GetInputPort("V_WOd").FixValue(
-        context, SpatialVelocity(w=[0.0, 0.0, 0.2], v=np.zeros(3)))
-    manipulation.GetInputPort("A_WOd").FixValue(context, SpatialAcceleration.Zero())
-    state = manipulation.GetInputPort("hand_state").FixValue(context, np.r_[q, np.zeros(12)])
+    context, state = _fixed_context(
+        manipulation, q, in_contact=np.ones(N_FINGERS), p_TC=p_TC, breaking_finger=[-1.0],
+        X_WO=RigidTransform(), X_WOd=RigidTransform(), V_WO=SpatialVelocity.Zero(),
+        V_WOd=SpatialVelocity(w=[0.0, 0.0, 0.2], v=np.zeros(3)),
+        A_WOd=SpatialAcceleration.Zero())
     for _ in range(10):
         context.SetDiscreteState(manipulation.EvalUniquePeriodicDiscreteUpdate(context))
     tau = manipulation.GetOutputPort("tau")
-    results["manipulation_tick"] = _time_each(
-        n, lambda i: state.GetMutableData().set_value(_hand_state_jitter(q, rng)),
-        lambda: tau.Eval(context))
+    results["manipulation_tick"] = _time_jittered(n, state, q, rng, lambda: tau.Eval(context))
 
     # The QP (12) of that tick alone, f_prev its previous solution.
     qp = ContactForceQp(N_FINGERS, config.pyramid_edges, config.alpha)

@@ -72,8 +72,9 @@ class FingerGaitPlanner(LeafSystem):
       On failure the finger does not keep its last velocity: q̇_des moves from q̇_prev
       towards zero by σ per tick, and the failure is counted;
     - eq. (9) plus gravity compensation:
-      τ_Ib = K_v∘(q̇_des − q̇_act) + K_f∘(Jᵀ n_Ib)(f_des − f_act) + N_Ib(q),
-      f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force. The
+      τ_Ib = K_v∘(q̇_des − q̇_act) + K_f∘(Jᵀ n_Ib) sat(f_des − f_act) + N_Ib(q),
+      f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force, sat
+      the clamp to ±f_des (an extension: the fingertip eases off a firm hold). The
       paper's (9) has no gravity term, but its §5 torque τ = J_hᵀ f* + N(q) has, and (9)
       replaces that torque for finger I_b; without N_Ib the finger would sag by N/K_v.
 

@@ -94,8 +94,10 @@ class ManipulationController(LeafSystem):
        ``config.pyramid_edges``, ``config.alpha``, the squeeze margin
        ``config.min_normal_force`` and the previous tick's f* as f_prev. A finger takes part
        when it is in contact and is not the breaking finger I_b.
-    3. ``τ_k = J_k(q, p_TC_k)ᵀ f*_k + N_k(q)`` for each finger in the QP. The breaking finger
-       gets τ = 0 (the gait planner commands it, through the TorqueCommandMux). A holding
+    3. ``τ_k = J_k(q, p_TC_k)ᵀ f*_k + N_k(q)`` for each finger in the QP (plus
+       ``J_kᵀ D (v_obj − J_k q̇_k)`` with ``D = config.contact_damping`` > 0, an extension: see
+       ``ControllerConfig``). The breaking finger gets τ = 0 (the gait planner commands it,
+       through the TorqueCommandMux). A holding
        finger out of contact pushes with ``config.gait_normal_force`` along the last inward
        normal it sensed (towards the tracked object origin if it never touched) plus its
        gravity torque, so that it closes on the object again.
@@ -245,9 +247,8 @@ class ManipulationController(LeafSystem):
         last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
         N = hand.gravity_compensation()
         tau = N.copy()
-        damping = self._config.contact_damping
-        if damping > 0.0 and object_ok:
-            w_WO, v_WO = V_WO.rotational(), V_WO.translational()
+        damping = self._config.contact_damping if object_ok else 0.0
+        v = x[N_Q:]
         for k in range(N_FINGERS):
             s = slice(N_JOINTS * k, N_JOINTS * (k + 1))
             if k == I_b:
@@ -255,13 +256,13 @@ class ManipulationController(LeafSystem):
             elif active[k]:
                 J = hand.jacobian(k, p_TC[k])
                 force = f[k]
-                if damping > 0.0 and object_ok:
+                if damping > 0.0:
                     # Slip damping: a viscous force on the fingertip towards the velocity of
                     # the object's point it touches (tracked twist), so a fingertip that
                     # slides on the object is braked rather than carried on by its own
                     # inertia.
-                    v_obj = v_WO + cross3(w_WO, p_WC[k] - p_WO)
-                    force = force + damping * (v_obj - J @ x[N_Q + N_JOINTS * k:][:N_JOINTS])
+                    v_obj = V_WO.translational() + cross3(V_WO.rotational(), p_WC[k] - p_WO)
+                    force = force + damping * (v_obj - J @ v[s])
                 tau[s] += force @ J  # J_kᵀ f*_k
             else:
                 n = self._closing_direction(k, last_normal[k], p_WO)
