@@ -4,8 +4,14 @@
     s.t.      qdot_min <= qdot <= qdot_max               (8b)
               a . qdot = 0,  a = J(q_Ib)^T n_Ib          (8c)
               |qdot - qdot_des,prev|_inf <= sigma        (8d)
+              C qdot + xi >= c,  xi >= 0,  cost + M xi   (extension: fingertip clearance)
 
 (8b) and (8d) are both per-joint bounds, so they are one bounding box, their intersection.
+The clearance rows (at most three, none by default) are the planner's: they keep the gaiting
+fingertip from running into the other fingertips (FingerGaitPlanner explains them). They are
+soft, through one slack xi at a price M far above any gain in Q̇: (8d) may not allow the
+fingertip to brake as fast as they ask, and the LP then brakes as hard as (8d) allows instead
+of turning infeasible.
 The program is built once; a tick only rewrites coefficients and bounds.
 """
 
@@ -23,11 +29,15 @@ _A_NEGLIGIBLE = 1e-12
 # Largest residual of (8c), with a normalised, in a returned solution. CLP's own primal
 # tolerance is 1e-7 absolute, coarse against a box 2 sigma = 4e-3 wide, so its answer is
 # accepted up to _SOLVER_SLACK outside the box and then made exact (see _restore_equality).
+# (With two equality rows and the clearance rows CLP was measured 2.3e-6 outside the box.)
 _CONSTRAINT_TOL = 1e-9
-_SOLVER_SLACK = 1e-6
+_SOLVER_SLACK = 1e-5
 # CLP's vertices are normally on the hyperplane to rounding (~1e-16); above this residual the
 # answer came from a tolerance-blurred vertex and is cleaned up.
 _RESIDUAL_TO_RESTORE = 1e-12
+# M, the price of the clearance slack xi (m/s) against the normalised objective (a unit cost per
+# rad/s): a 1 mm/s breach costs 10, more than any joint velocity of the box can gain.
+_CLEARANCE_PRICE = 1e4
 
 
 @dataclass(frozen=True)
@@ -49,9 +59,10 @@ class GaitLpSolution:
 class GaitLp:
     """LP (8) for the three joint velocities of the gaiting finger I_b.
 
-    The MathematicalProgram (three continuous variables, a linear cost, one linear equality,
-    one bounding box) is built once here; :meth:`solve` only updates their coefficients and
-    bounds through the kept Binding handles and calls CLP directly. Failures never raise:
+    The MathematicalProgram (three continuous variables and the clearance slack, two linear
+    costs, one linear equality, the clearance rows, two bounding boxes) is built once here;
+    :meth:`solve` only updates their coefficients and bounds through the kept Binding handles
+    and calls CLP directly. Failures never raise:
     they return the previous command and are counted in :attr:`failures`.
     """
 
@@ -65,6 +76,15 @@ class GaitLp:
             np.zeros((2, 3)), np.zeros(2), self._qdot
         )
         self._box = self._prog.AddBoundingBoxConstraint(-np.ones(3), np.ones(3), self._qdot)
+        # Up to three clearance rows C qdot + xi >= c; an unused row is all zeros with c = -inf.
+        xi = self._prog.NewContinuousVariables(1, "xi")
+        self._prog.AddLinearCost([_CLEARANCE_PRICE], 0.0, xi)
+        self._prog.AddBoundingBoxConstraint(0.0, np.inf, xi)
+        self._clearance_A = np.hstack([np.zeros((3, 3)), np.ones((3, 1))])
+        self._clearance = self._prog.AddLinearConstraint(
+            self._clearance_A, np.full(3, -np.inf), np.full(3, np.inf),
+            np.concatenate([self._qdot, xi]))
+        self._clearance_set = False
         # CLP (simplex) returns exact vertices and certifies infeasibility. Of the wheel's other
         # LP-capable solvers, Clarabel and SCS (interior point) meet constraints only to ~1e-9
         # and ~1e-5, and NLopt's SLSQP, though ~30 us faster, is an iterative NLP method whose
@@ -79,7 +99,8 @@ class GaitLp:
         """The program, for inspection; its structure never changes after construction."""
         return self._prog
 
-    def solve(self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002) -> GaitLpSolution:
+    def solve(self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002,
+              clearance=None) -> GaitLpSolution:
         """Solves LP (8) for this tick.
 
         Args:
@@ -91,6 +112,8 @@ class GaitLp:
             qdot_prev: (3,) qdot_des,prev of (8d), the previous tick's command.
             qdot_min, qdot_max: (8b) bounds, scalars or (3,).
             sigma: (8d) bound, scalar or (3,); sigma / T_s bounds the joint acceleration.
+            clearance: None, or (C, c) with C (m, 3), c (m,), m <= 3: also C qdot >= c, soft:
+                where it cannot hold, the largest breach max(c - C qdot) is made least.
 
         Returns:
             The optimum, or on failure success=False with qdot_des = qdot_prev and
@@ -134,6 +157,13 @@ class GaitLp:
         self._cost.evaluator().UpdateCoefficients(cost, 0.0)
         self._equality.evaluator().UpdateCoefficients(A, self._zero_rhs)
         self._box.evaluator().set_bounds(lb, ub)
+        if clearance is not None:
+            C, c = (np.asarray(x, dtype=float) for x in clearance)
+            if len(c) > 3 or not np.isfinite(np.concatenate((C.ravel(), c))).all():
+                return self._fail(g, qdot_prev)
+            self._set_clearance(C.reshape(-1, 3), c)
+        elif self._clearance_set:
+            self._set_clearance(np.zeros((0, 3)), np.zeros(0))
         try:
             self._solver.Solve(self._prog, None, None, self._result)
         except RuntimeError:  # a solver fault is a failed tick, never a crashed run
@@ -141,7 +171,7 @@ class GaitLp:
         if not self._result.is_success():
             return self._fail(g, qdot_prev)
 
-        qdot = self._result.get_x_val()
+        qdot = self._result.get_x_val()[:3]
         slack = _SOLVER_SLACK
         if not ((qdot >= lb - slack) & (qdot <= ub + slack)).all():  # Also false for NaN.
             return self._fail(g, qdot_prev)
@@ -158,6 +188,14 @@ class GaitLp:
             if np.abs(basis @ qdot).max() > _CONSTRAINT_TOL:
                 return self._fail(g, qdot_prev)
         return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
+
+    def _set_clearance(self, C, c) -> None:
+        self._clearance_A[:, :3] = 0.0
+        self._clearance_A[: len(c), :3] = C
+        lb = np.full(3, -np.inf)
+        lb[: len(c)] = c
+        self._clearance.evaluator().UpdateCoefficients(self._clearance_A, lb, np.full(3, np.inf))
+        self._clearance_set = len(c) > 0
 
     def _fail(self, g, qdot_prev) -> GaitLpSolution:
         self.failures += 1

@@ -265,7 +265,9 @@ def _limit_weight(q: float, q_min: float, q_max: float, q_range: float, q_thres:
     return math.log(band_to_limit / max(to_limit, floor)) + 1.0
 
 
-def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01, exclude=()) -> int:
+def choose_breaking_finger(
+    q, q_min, q_max, p_W, w1=0.99, w2=0.01, exclude=(), n_W=None, max_normal_gap=0.0
+) -> int:
     """The finger I_b that should break contact next, by §3's rule.
 
     Finger k scores w1 * remaining_grasp_quality(the other three contacts)
@@ -277,6 +279,11 @@ def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01, exclude=()) -
         q, q_min, q_max: (4, 3) joint angles and limits (limits may broadcast).
         p_W: (4, 3) row k is finger k's contact point p_WC.
         exclude: fingers that may not be chosen (the analyzer's rest rule; empty is §3's rule).
+        n_W, max_normal_gap: with (4, 3) inward contact normals and a gap > 0 (rad), only the
+            fingers whose remaining three contacts have a :func:`normal_gap` of at most
+            ``max_normal_gap`` are candidates (or, when none has, the one of the smallest gap):
+            an extension, since an area says nothing of whether the three can squeeze the
+            object between them (three contacts on one half of it have a large triangle).
 
     §3's other rule, "a finger that is already free continues its gait", needs state and
     belongs to the grasp-quality analyzer system; this function is only the choice among four
@@ -287,11 +294,40 @@ def choose_breaking_finger(q, q_min, q_max, p_W, w1=0.99, w2=0.01, exclude=()) -
     manipulability = -(offset * offset).sum(axis=1)  # finger_manipulability of each finger
     p = _points(p_W, 4)
     candidates = [k for k in range(4) if k not in exclude] or list(range(4))
+    if max_normal_gap > 0.0:
+        normals = np.asarray(n_W, dtype=float).reshape(4, 3)
+        others = [[i for i in range(4) if i != k] for k in range(4)]
+        gaps = {k: normal_gap(np.asarray(p_W, dtype=float).reshape(4, 3)[others[k]],
+                              normals[others[k]]) for k in candidates}
+        closed = [k for k in candidates if gaps[k] <= max_normal_gap]
+        candidates = closed or [min(candidates, key=gaps.get)]
     scores = [
         w1 * _two_area(*(p[i] for i in range(4) if i != k)) - w2 * manipulability[k]
         for k in candidates
     ]
     return candidates[int(np.argmax(scores))]
+
+
+def normal_gap(p_static, n_static) -> float:
+    """The widest angle (rad) between the inward normals of three contacts, as seen in the plane
+    of the contacts: 2π minus the widest gap is the fan the normals span.
+
+    The three can squeeze the object between them without friction only when the gap is below
+    π (their normals then positively span the plane); the four-finger grasp of a cylinder, with
+    one finger lifted, has a gap of π (two opposite fingers and one between), and friction
+    closes gaps somewhat beyond it. Collinear contacts define no plane: 2π.
+    """
+    triangle = _static_triangle(p_static)
+    if triangle.degenerate:
+        return 2.0 * math.pi
+    a = triangle.two_area
+    z = (triangle.normal[0] / a, triangle.normal[1] / a, triangle.normal[2] / a)
+    x = triangle.e[0]
+    norm = math.sqrt(_dot(x, x))
+    x = (x[0] / norm, x[1] / norm, x[2] / norm)
+    y = _cross(z, x)
+    angles = sorted(math.atan2(_dot(n, y), _dot(n, x)) for n in _points(n_static, 3))
+    return max(angles[1] - angles[0], angles[2] - angles[1], 2.0 * math.pi + angles[0] - angles[2])
 
 
 def _two_area(a, b, c) -> float:

@@ -104,6 +104,9 @@ class ControllerConfig:
     before its finger was back near mid-range (with 0.003 and a 2.5 s max_gait_time, 3 of 8
     noisy 35 s cylinder runs turned a full turn, against 2 of 8 with 0.002 and 1.5 s; 0.004 to
     0.01 were worse — measured)."""
+    finger_clearance: float = 0.0
+    """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
+    fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the plane of the three
     holding contacts (FingerGaitPlanner explains why); false is the paper's LP exactly."""
@@ -114,6 +117,10 @@ class ControllerConfig:
     max_gait_time: float = 2.5
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
     back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
+    max_normal_gap: float = 0.0
+    """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
+    a ``quality.normal_gap`` of at most this many radians may break contact; 0 is the paper's
+    rule."""
     gait_rest: int = 0
     """Extension of §3's choice of I_b: a finger that relocated in one of the last
     ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:
@@ -471,9 +478,9 @@ def _validate_controller(c: ControllerConfig) -> None:
                 raise ScenarioError(f"controller.{f.name}: every entry must be >= 0, got {value}")
     for name in ("qdot_max", "sigma", "friction", "hold_stiffness"):
         _positive(f"controller.{name}", getattr(c, name))
-    for name in ("w1", "w2", "contact_damping", "min_gait_time", "min_hold_time", "max_gait_time",
-                 "gait_normal_force", "min_normal_force", "torque_kp", "torque_ki",
-                 "torque_kd", "hold_squeeze"):
+    for name in ("w1", "w2", "contact_damping", "max_normal_gap", "finger_clearance",
+                 "min_gait_time", "min_hold_time", "max_gait_time", "gait_normal_force",
+                 "min_normal_force", "torque_kp", "torque_ki", "torque_kd", "hold_squeeze"):
         _non_negative(f"controller.{name}", getattr(c, name))
     if c.pyramid_edges < 3:
         raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")

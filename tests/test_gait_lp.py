@@ -223,12 +223,14 @@ def test_warm_sequence_respects_acceleration_bound_every_tick():
         qdot_prev = sol.qdot_des
     assert lp.failures == 0
     assert np.linalg.norm(qdot_prev) > 40 * sigma  # it actually accelerated
-    # Built once: the same program, still one cost, one equality, one box.
+    # Built once: the same program, still its two costs (q̇ and the clearance slack), one
+    # equality, the clearance rows and two boxes, on three velocities and the slack.
     assert lp.prog is prog
-    assert len(prog.linear_costs()) == 1
+    assert len(prog.linear_costs()) == 2
     assert len(prog.linear_equality_constraints()) == 1
-    assert len(prog.bounding_box_constraints()) == 1
-    assert prog.num_vars() == 3
+    assert len(prog.linear_constraints()) == 1
+    assert len(prog.bounding_box_constraints()) == 2
+    assert prog.num_vars() == 4
 
 
 def test_two_rows_match_linprog_on_random_instances():
@@ -281,3 +283,51 @@ def test_a_raising_solver_is_a_counted_failure(monkeypatch):
     sol = lp.solve(np.ones(3), np.array([1.0, -1.0, 0.5]), prev)
     assert not sol.success and lp.failures == 1
     np.testing.assert_array_equal(sol.qdot_des, prev)
+
+
+def test_clearance_rows_match_linprog_on_random_instances():
+    """Where the rows can hold, LP (8) with them (linprog's optimum); where they cannot, the
+    least largest breach max(c - C qdot) (linprog's minimum of it), never a failure."""
+    rng = np.random.default_rng(8)
+    lp = GaitLp()
+    feasible = breached = bound = 0
+    for _ in range(80):
+        g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+        lb, ub = _box(qdot_prev, qdot_min, qdot_max, sigma)
+        if np.any(lb > ub) or _reference(g, a, qdot_prev, qdot_min, qdot_max, sigma) is None:
+            continue
+        C = rng.normal(size=(rng.integers(1, 4), 3))
+        c = C @ qdot_prev + rng.uniform(-0.01, 0.005, len(C))  # binding near qdot_prev
+        sol = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, clearance=(C, c))
+        assert sol.success
+        _assert_constraints_hold(sol, a, qdot_prev, qdot_min, qdot_max, sigma)
+        hard = linprog(-g, A_ub=-C, b_ub=-c, A_eq=a[None, :], b_eq=[0.0],
+                       bounds=list(zip(lb, ub)), method="highs")
+        if hard.status == 0:
+            feasible += 1
+            assert np.all(C @ sol.qdot_des >= c - 1e-7)
+            assert sol.quality_rate == pytest.approx(-hard.fun, abs=1e-7 * np.linalg.norm(g))
+            unconstrained = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+            bound += bool(np.any(C @ unconstrained.qdot_des < c - 1e-7))
+        else:
+            breached += 1
+            # min xi s.t. C qdot + xi >= c, (8c), the box, over (qdot, xi).
+            least = linprog([0, 0, 0, 1], A_ub=-np.hstack([C, np.ones((len(C), 1))]), b_ub=-c,
+                            A_eq=[[*a, 0.0]], b_eq=[0.0],
+                            bounds=[*zip(lb, ub), (0, None)], method="highs")
+            assert least.status == 0
+            assert np.max(c - C @ sol.qdot_des) <= least.fun + 1e-7
+    assert feasible > 20 and bound > 5 and breached > 5
+    # The rows are forgotten when the next tick has none.
+    g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+    expected = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+    np.testing.assert_allclose(
+        lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma).qdot_des, expected.qdot_des,
+        atol=1e-12)
+
+
+def test_non_finite_clearance_rows_fail():
+    lp = GaitLp()
+    sol = lp.solve(np.ones(3), [1.0, 0.0, 0.0], np.zeros(3),
+                   clearance=(np.ones((1, 3)), np.array([np.nan])))
+    assert not sol.success and lp.failures == 1

@@ -265,3 +265,22 @@ def test_grasp_plane_keeps_the_fingertip_parallel_to_the_holding_contacts(hand, 
     v = J @ qdot_des
     assert abs(n @ v) <= 1e-9 * np.linalg.norm(v)  # (8c)
     assert abs(n_plane @ v) <= 1e-9 * np.linalg.norm(v) * np.linalg.norm(n_plane)
+
+
+def test_finger_clearance_keeps_the_fingertip_from_closing_on_the_others(hand, p_TC):
+    # A clearance wider than the grasp's fingertip spacing (~5.7 cm between neighbours) makes
+    # every other fingertip "too close": the fingertip may then not approach any of them.
+    closing = {}
+    for clearance in (0.0, 0.08):
+        dut, context, cfg = _make(hand, p_TC, finger_clearance=clearance)
+        for _ in range(20):
+            _tick(dut, context, cfg.period)
+        hand.update(BENCH_POSTURE)
+        p_WT = hand.fingertip_frames()[0]
+        v_tip = hand.jacobian(0) @ _out(dut, context, "qdot_des")
+        approach = [-(p_WT[0] - p_WT[j]) @ v_tip / np.linalg.norm(p_WT[0] - p_WT[j])
+                    for j in (1, 2, 3)]
+        closing[clearance] = max(approach)
+        assert _out(dut, context, "lp_failures") == 0
+    assert closing[0.08] <= 1e-9
+    assert closing[0.0] > 1e-4  # without the rows the relocation closes on a neighbour

@@ -10,6 +10,7 @@ from drake_gait.quality import (
     finger_manipulability,
     hand_manipulability,
     joint_limit_weights,
+    normal_gap,
     object_grasp_quality,
     object_grasp_quality_gradient,
     overall_quality,
@@ -337,6 +338,45 @@ def test_breaking_finger_leaves_the_biggest_triangle_at_equal_manipulability():
     assert choose_breaking_finger(q, q_min, q_max, p_W) == 1
     p_W[[1, 3]] = p_W[[3, 1]]
     assert choose_breaking_finger(q, q_min, q_max, p_W) == 3
+
+
+def _on_circle(degrees, radius=0.04):
+    """Contact points on a vertical cylinder at these azimuths, and their inward normals."""
+    a = np.radians(degrees)
+    n = -np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    return -radius * n, n
+
+
+def test_normal_gap_is_the_widest_angle_between_the_normals_in_their_plane():
+    assert normal_gap(*_on_circle([0, 90, 270])) == pytest.approx(np.pi, abs=1e-12)
+    assert normal_gap(*_on_circle([0, 120, 240])) == pytest.approx(2 * np.pi / 3, abs=1e-12)
+    assert normal_gap(*_on_circle([65, 120, -13])) == pytest.approx(np.radians(227), abs=1e-12)
+    # Tilted out of the contacts' plane, a normal counts by its in-plane direction only.
+    p, n = _on_circle([0, 90, 270])
+    n[1] = (n[1] + [0.0, 0.0, 1.0]) / np.sqrt(2.0)
+    assert normal_gap(p, n) == pytest.approx(np.pi, abs=1e-12)
+    # Collinear contacts have no plane.
+    p[:, 1] = 0.0
+    p[:, 0] = [0.0, 0.01, 0.02]
+    assert normal_gap(p, n) == 2 * np.pi
+
+
+def test_max_normal_gap_keeps_a_finger_whose_partners_can_squeeze():
+    q_min, q_max = np.full((4, 3), -1.0), np.full((4, 3), 1.0)
+    q = np.zeros((4, 3))
+    q[3] = 0.99  # finger 3 at its limits: §3's weighted sum removes it ...
+    p_W, n_W = _on_circle([0, 60, 120, 240])
+    assert choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02) == 3
+    # ... leaving three contacts on one half (normals 240° apart); a gap of at most
+    # π + 0.1 leaves fingers 0, 1 and 2, and of them the weighted sum removes finger 1 (the
+    # others' triangle is equilateral).
+    kept = choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, n_W=n_W,
+                                  max_normal_gap=np.pi + 0.1)
+    assert kept == 1
+    # No finger qualifies below 0.5 rad: the smallest gap (finger 1's, 120°) is taken.
+    q[1] = 0.99
+    assert choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, n_W=n_W,
+                                  max_normal_gap=0.5) == 1
 
 
 def test_quality_rate_gradient_uses_the_joint_limit_weights():

@@ -2,12 +2,13 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RotationMatrix
 
 from drake_gait import quality
 from drake_gait.bench import BENCH_POSTURE
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
-from drake_gait.systems.quality_analyzer import GAIT, HOLD, GraspQualityAnalyzer
+from drake_gait.systems.quality_analyzer import GAIT, HOLD, GraspQualityAnalyzer, contact_points
 
 # Above any Q this hand reaches (Q_o is a few 1e-3 m^2, Q_h <= 0): every tick "wants" a gait.
 LOW_QUALITY = dict(quality_threshold=1.0)
@@ -179,6 +180,28 @@ def test_the_rest_rule_keeps_recent_fingers_from_gaiting_again(hand, p_TC, rest)
             assert fingers[i] not in fingers[i - rest : i]
     if rest == 3:
         assert sorted(fingers[:4]) == [0, 1, 2, 3]  # a round robin
+
+
+def test_max_normal_gap_passes_over_a_finger_whose_partners_cannot_squeeze(hand, p_TC):
+    # Finger 0's tactile reading turned 30° about z: its normal now leans towards finger 1, and
+    # without finger 3 the other three normals leave a 210° gap (the symmetric grasp: 180°).
+    hand.update(BENCH_POSTURE)
+    R_WT = hand.X_WT(0).rotation()
+    p_TC = p_TC.copy()
+    p_TC[:3] = R_WT.inverse() @ (RotationMatrix.MakeZRotation(np.radians(30)) @ (R_WT @ p_TC[:3]))
+    p_W, n_W = contact_points(hand, p_TC, np.ones(4))
+    assert quality.normal_gap(p_W[:3], n_W[:3]) == pytest.approx(np.radians(210), abs=1e-6)
+    chosen = {}
+    for gap in (0.0, 3.4):
+        dut, context, cfg = _make(hand, p_TC, max_normal_gap=gap, **LOW_QUALITY)
+        _run_until_mode(dut, context, cfg, GAIT)
+        chosen[gap] = int(_out(dut, context, "breaking_finger"))
+    assert chosen[0.0] == 3  # §3's rule
+    q = BENCH_POSTURE.reshape(4, 3)
+    expected = quality.choose_breaking_finger(
+        q, hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_W, cfg.w1, cfg.w2, n_W=n_W,
+        max_normal_gap=3.4)
+    assert chosen[3.4] == expected != 3
 
 
 @pytest.mark.parametrize("rate", [0.0, DELTA / 2, np.nan], ids=["zero", "below_delta", "nan"])

@@ -15,7 +15,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_gait import quality
 from drake_gait.gait_lp import GaitLp, cross3, orthonormal_rows
-from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel, finger_slice
+from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.timing import TickTimer
@@ -26,6 +26,13 @@ from drake_gait.systems.timing import TickTimer
 _QDOT = slice(0, 3)
 _FINGER = 3
 _STATE_SIZE = 4
+
+# The clearance rows of LP (8) (FingerGaitPlanner._clearance) let a fingertip approach another at
+# most as fast as it can still brake at this deceleration (m/s²) before the clearance. (8d) limits
+# the joints to σ / T_s = 1.5 rad/s², ~0.1 m/s² at the fingertip: half of it leaves the LP room.
+# (A barrier of 0.1 s time constant asked for more: the LP turned infeasible and the failed
+# ticks' ramp, at σ per tick, carried the fingertip into its neighbour — measured.)
+_CLEARANCE_BRAKING = 0.05
 
 
 class PlannerTick(NamedTuple):
@@ -69,6 +76,8 @@ class FingerGaitPlanner(LeafSystem):
       towards the centroid of the other three contact points — inferred from the hand alone;
     - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
       q̇_prev is the previous tick's command of the *same* finger (zeros after I_b changed).
+      With ``config.finger_clearance`` > 0 (an extension) LP (8) also has clearance rows that
+      keep the fingertip from closing on the other fingertips (``_clearance``).
       On failure the finger does not keep its last velocity: q̇_des moves from q̇_prev
       towards zero by σ per tick, and the failure is counted;
     - eq. (9) plus gravity compensation:
@@ -245,8 +254,10 @@ class FingerGaitPlanner(LeafSystem):
         basis = orthonormal_rows(rows)
         qdot_prev = qdot_prev - basis.T @ (basis @ qdot_prev)
 
+        clearance = self._clearance(k, v) if cfg.finger_clearance > 0.0 else None
         if touching:
-            sol = self._lp.solve(g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma)
+            sol = self._lp.solve(
+                g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma, clearance)
             failed = not sol.success
             qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
         else:
@@ -266,6 +277,39 @@ class FingerGaitPlanner(LeafSystem):
             self._Kv * (qdot_des - v[s]) + self._Kf * a * f_error + hand.gravity_compensation()[s]
         )
         return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed)
+
+    def _clearance(self, k: int, v: np.ndarray):
+        """The clearance rows of LP (8) for gaiting finger k (an extension), or None.
+
+        Fingertip spheres of radius r closer than 2r + ``config.finger_clearance`` have touched
+        (the measured precursor of most drops: a relocating fingertip backs into its trailing
+        neighbour, whose tactile sensor then reads a fingertip for the object). For each other
+        fingertip j the centre distance d may shrink only as fast as a braking fingertip can
+        still stop at d_min: ḋ = u · (J_k q̇ − v_j) >= −sqrt(2 b (d − d_min)), u the unit vector
+        from j to k, v_j fingertip j's measured velocity and b = _CLEARANCE_BRAKING. The bound
+        is capped at 0 (below).
+        """
+        hand, cfg = self._hand, self._config
+        p_WT = hand.fingertip_frames()[0]
+        d_min = 2.0 * FINGERTIP_RADIUS + cfg.finger_clearance
+        J_k = None
+        C, c = [], []
+        for j in self._others[k]:
+            offset = p_WT[k] - p_WT[j]
+            d = float(np.sqrt(offset @ offset))
+            if d == 0.0:
+                continue
+            u = offset / d
+            if J_k is None:
+                J_k = hand.jacobian(k)
+            s_j = finger_slice(j)
+            v_j = hand.jacobian(j) @ v[s_j]
+            C.append(u @ J_k)
+            # Never a demand to back away (q̇ = 0 stays feasible, so the LP does at the start of
+            # every gait): inside d_min the rows only forbid closing in further.
+            brake = np.sqrt(2.0 * _CLEARANCE_BRAKING * max(d - d_min, 0.0))
+            c.append(min(float(u @ v_j) - brake, 0.0))
+        return (np.array(C), np.array(c)) if C else None
 
     def _ramp(self, qdot_prev):
         """One tick of (8d)'s rate limit from qdot_prev towards rest."""

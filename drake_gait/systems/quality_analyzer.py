@@ -55,7 +55,9 @@ class GraspQualityAnalyzer(LeafSystem):
     - Q_h = hand_manipulability(q) over all twelve joints (1);
     - the candidate I_b is the gaiting finger while a gait runs (§3: "that finger will continue
       its gaits"), else ``quality.choose_breaking_finger`` of the four contact points, leaving
-      out the fingers of the last ``config.gait_rest`` gaits (an extension; 0 is §3's rule);
+      out the fingers of the last ``config.gait_rest`` gaits and, with ``config.max_normal_gap``
+      > 0, those whose three partners' contact normals leave a wider gap (both extensions;
+      0 is §3's rule);
     - Q_o = 2 Area(hull(the other three contact points, proj(p_free))) (2), p_free the
       candidate's tactile contact point, or its fingertip-sphere centre when it is not in
       contact; Q = w1 Q_o + w2 Q_h (3).
@@ -176,13 +178,14 @@ class GraspQualityAnalyzer(LeafSystem):
 
             hand, cfg = self._hand, self._config
             hand.update(q)
-            p_W = contact_points(hand, p_TC, in_contact)[0]
+            p_W, n_W = contact_points(hand, p_TC, in_contact)
             gaiting = mode == GAIT
             if not gaiting:
                 recent = xd.get_vector(self._recent).get_value()
                 k = quality.choose_breaking_finger(
                     q.reshape(N_FINGERS, N_JOINTS), self._q_min, self._q_max, p_W, cfg.w1, cfg.w2,
                     exclude=recent[: cfg.gait_rest].astype(int).tolist(),
+                    n_W=n_W, max_normal_gap=cfg.max_normal_gap,
                 )
             Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
             Q_o = quality.object_grasp_quality(p_W[self._others[k]], p_W[k])
