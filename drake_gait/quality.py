@@ -295,10 +295,10 @@ def choose_breaking_finger(
     p = _points(p_W, 4)
     candidates = [k for k in range(4) if k not in exclude] or list(range(4))
     if max_normal_gap > 0.0:
+        points = np.asarray(p_W, dtype=float).reshape(4, 3)
         normals = np.asarray(n_W, dtype=float).reshape(4, 3)
         others = [[i for i in range(4) if i != k] for k in range(4)]
-        gaps = {k: normal_gap(np.asarray(p_W, dtype=float).reshape(4, 3)[others[k]],
-                              normals[others[k]]) for k in candidates}
+        gaps = {k: normal_gap(points[others[k]], normals[others[k]]) for k in candidates}
         closed = [k for k in candidates if gaps[k] <= max_normal_gap]
         candidates = closed or [min(candidates, key=gaps.get)]
     scores = [

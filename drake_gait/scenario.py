@@ -104,9 +104,12 @@ class ControllerConfig:
     before its finger was back near mid-range (with 0.003 and a 2.5 s max_gait_time, 3 of 8
     noisy 35 s cylinder runs turned a full turn, against 2 of 8 with 0.002 and 1.5 s; 0.004 to
     0.01 were worse — measured)."""
-    finger_clearance: float = 0.0
+    finger_clearance: float = 0.01
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
-    fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP."""
+    fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
+    touching each other preceded 4 of 5 drops in eight noisy 36 s cylinder runs; with 0.01 and
+    ``max_normal_gap`` 3.4, 8 of the same 8 runs made a full turn undropped (0.005: 6, 0.015: 6;
+    neither extension: 2 — measured)."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the plane of the three
     holding contacts (FingerGaitPlanner explains why); false is the paper's LP exactly."""
@@ -117,10 +120,11 @@ class ControllerConfig:
     max_gait_time: float = 2.5
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
     back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
-    max_normal_gap: float = 0.0
+    max_normal_gap: float = 3.4
     """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
     a ``quality.normal_gap`` of at most this many radians may break contact; 0 is the paper's
-    rule."""
+    rule. 3.4 rad (195°) admits the symmetric grasp less one finger (180°) and its wobble, not
+    three contacts on one side of the object, whose force QP then failed or asked for ~100 N."""
     gait_rest: int = 0
     """Extension of §3's choice of I_b: a finger that relocated in one of the last
     ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:

@@ -16,8 +16,11 @@ F_ACT = 0.3  # the gaiting fingertip's normal force: below f_des = 0.5 N
 
 
 def _make(hand, p_TC, breaking_finger=0, v=None, **config):
-    """The planner and its context, finger ``breaking_finger`` gaiting on the cylinder."""
-    cfg = ControllerConfig(**config)
+    """The planner and its context, finger ``breaking_finger`` gaiting on the cylinder.
+
+    Without the clearance rows unless asked: BENCH_POSTURE's fingertips sit 2 cm apart (a thin
+    cylinder), inside any clearance, and the rows would stop the finger these tests watch."""
+    cfg = ControllerConfig(**{"finger_clearance": 0.0, **config})
     dut = FingerGaitPlanner(hand, cfg)
     context = dut.CreateDefaultContext()
     v = np.zeros(12) if v is None else v

@@ -292,7 +292,7 @@ class FingerGaitPlanner(LeafSystem):
         hand, cfg = self._hand, self._config
         p_WT = hand.fingertip_frames()[0]
         d_min = 2.0 * FINGERTIP_RADIUS + cfg.finger_clearance
-        J_k = None
+        J_k = hand.jacobian(k)
         C, c = [], []
         for j in self._others[k]:
             offset = p_WT[k] - p_WT[j]
@@ -300,13 +300,10 @@ class FingerGaitPlanner(LeafSystem):
             if d == 0.0:
                 continue
             u = offset / d
-            if J_k is None:
-                J_k = hand.jacobian(k)
-            s_j = finger_slice(j)
-            v_j = hand.jacobian(j) @ v[s_j]
+            v_j = hand.jacobian(j) @ v[finger_slice(j)]
             C.append(u @ J_k)
-            # Never a demand to back away (q̇ = 0 stays feasible, so the LP does at the start of
-            # every gait): inside d_min the rows only forbid closing in further.
+            # Capped at 0: inside d_min the rows forbid closing in further but never demand
+            # backing away, which would override the gait's own direction along its path.
             brake = np.sqrt(2.0 * _CLEARANCE_BRAKING * max(d - d_min, 0.0))
             c.append(min(float(u @ v_j) - brake, 0.0))
         return (np.array(C), np.array(c)) if C else None
