@@ -254,8 +254,8 @@ class FingerGaitPlanner(LeafSystem):
         basis = orthonormal_rows(rows)
         qdot_prev = qdot_prev - basis.T @ (basis @ qdot_prev)
 
-        clearance = self._clearance(k, v) if cfg.finger_clearance > 0.0 else None
         if touching:
+            clearance = self._clearance(k, v) if cfg.finger_clearance > 0.0 else None
             sol = self._lp.solve(
                 g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma, clearance)
             failed = not sol.success
