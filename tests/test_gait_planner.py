@@ -108,16 +108,16 @@ def test_torque_is_the_velocity_force_law_with_gravity(hand, p_TC):
     assert np.abs(qdot_des).max() > cfg.sigma  # the ticks moved it
 
 
-@pytest.mark.parametrize("f_act", [5.0, 0.0], ids=["squeezing", "unloaded"])
-def test_force_term_is_saturated_at_f_des(hand, p_TC, f_act):
-    """A gait that starts from a firm hold eases off by at most f_des; an unloaded fingertip
-    pushes with the whole f_des, unsaturated."""
+@pytest.mark.parametrize("f_act", [5.0, 0.0], ids=["squeezed", "unloaded"])
+def test_force_term_is_the_whole_force_error(hand, p_TC, f_act):
+    """A fingertip the object presses on yields with the whole force error, not clamped (a
+    clamp at -f_des let the object drag it along); an unloaded one pushes with f_des."""
     dut, context, cfg = _make(hand, p_TC, breaking_finger=1)
     _set(dut, context, normal_force=[1.5, f_act, 1.5, 1.5])
     tau = _out(dut, context, "tau")
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 1, cfg)
     s = finger_slice(1)
-    error = -cfg.gait_normal_force if f_act > cfg.gait_normal_force else cfg.gait_normal_force
+    error = cfg.gait_normal_force - f_act
     expected = (
         np.multiply(cfg.Kv, _out(dut, context, "qdot_des"))  # the finger is at rest
         + np.multiply(cfg.Kf, J.T @ n) * error

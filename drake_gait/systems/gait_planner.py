@@ -81,9 +81,8 @@ class FingerGaitPlanner(LeafSystem):
       On failure the finger does not keep its last velocity: q̇_des moves from q̇_prev
       towards zero by σ per tick, and the failure is counted;
     - eq. (9) plus gravity compensation:
-      τ_Ib = K_v∘(q̇_des − q̇_act) + K_f∘(Jᵀ n_Ib) sat(f_des − f_act) + N_Ib(q),
-      f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force, sat
-      the clamp to ±f_des (an extension: the fingertip eases off a firm hold). The
+      τ_Ib = K_v∘(q̇_des − q̇_act) + K_f∘(Jᵀ n_Ib) (f_des − f_act) + N_Ib(q),
+      f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force. The
       paper's (9) has no gravity term, but its §5 torque τ = J_hᵀ f* + N(q) has, and (9)
       replaces that torque for finger I_b; without N_Ib the finger would sag by N/K_v.
 
@@ -267,11 +266,14 @@ class FingerGaitPlanner(LeafSystem):
             failed = False
             qdot_des = self._ramp(qdot_prev)
 
-        # The force error is saturated at ±f_des: a fingertip that held the object with several
-        # newtons at the start of its gait would otherwise spring off the surface (it was off
-        # for ~0.5 s of every gait, measured) instead of easing down to f_des.
-        f_des = cfg.gait_normal_force
-        f_error = min(max(f_des - f_n[k], -f_des), f_des)
+        # The paper's force error, unclamped. (An earlier clamp to ±f_des kept a fingertip that
+        # the object pressed on from yielding: a gait often starts with its finger at a joint
+        # limit and the object pushed against it by the holding fingers' integral term; the
+        # fingertip kept ~5 N, stuck by friction and dragged the object backwards, 0.3 to 1.2
+        # rad in one gait, in all 10 runs of the headline campaign that fell short of a turn.
+        # Without it, 15 of that campaign's 21 failed runs succeeded, and fingertips were off
+        # the surface no more often — measured.)
+        f_error = cfg.gait_normal_force - f_n[k]
         tau = np.zeros(n_q)
         tau[s] = (
             self._Kv * (qdot_des - v[s]) + self._Kf * a * f_error + hand.gravity_compensation()[s]
