@@ -271,8 +271,8 @@ class FingerGaitPlanner(LeafSystem):
         # limit and the object pushed against it by the holding fingers' integral term; the
         # fingertip kept ~5 N, stuck by friction and dragged the object backwards, 0.3 to 1.2
         # rad in one gait, in all 10 runs of the headline campaign that fell short of a turn.
-        # Without it, 15 of that campaign's 21 failed runs succeeded, and fingertips were off
-        # the surface no more often — measured.)
+        # Without it such stuck gaits fell from 3.8 % to 0.7 % of the campaign's gaits, and
+        # fingertips were off the surface no more often — measured.)
         f_error = cfg.gait_normal_force - f_n[k]
         tau = np.zeros(n_q)
         tau[s] = (

@@ -5,7 +5,7 @@
 #
 # 36 s: the yaw turns at 0.2 rad/s from t = 0, so one turn (2π rad) is due at 31.4 s; the lift
 # takes the first 1 s and the rest is margin for the object lagging its command. A trial runs
-# ~1 min of wall time on one core; 100 trials on 2 workers take ~45 min.
+# ~1.5 min of wall time on one core; 100 trials on 2 workers take ~75 min (72 measured).
 base: ../scenarios/cylinder.yaml
 trials: 100
 seed: 20260801
