@@ -137,7 +137,8 @@ class ControllerConfig:
     friction, and 0.1 left it too slow to relocate before the other fingers ran out of range."""
     Kf: list[float] = dc.field(default_factory=lambda: [2.0, 2.0, 2.0])
     """K_f of (9). §6.2 has 1: with K_v = 0.3 the gaiting fingertip then kept too little force
-    to hand back; 5 pulled it off the surface at the start of each gait (both measured)."""
+    to hand back; 5 pulled it off the surface at the start of each gait (both measured while
+    (9)'s force error was still clamped at ±f_des; not re-measured since)."""
     gait_normal_force: float = 0.6
     """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
 
