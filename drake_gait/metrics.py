@@ -76,6 +76,29 @@ def gait_count(breaking_finger: np.ndarray) -> int:
     return int(np.sum((b[:-1] >= 0) & (b[1:] != b[:-1])))
 
 
+def relocation_slides(fingertips: np.ndarray, pose: np.ndarray,
+                      breaking_finger: np.ndarray) -> np.ndarray:
+    """How far each finished relocation moved its fingertip around the object (rad), one per
+    gait in order: the change of the fingertip centre's azimuth about the object's z axis, in
+    the object's frame, from the gait's first sample to its last (negative: against the turn).
+
+    fingertips (N, 4, 3) are the fingertip centres in W (forward kinematics of the logged q),
+    pose (N, 7) the object's. To keep the grasp where it is while the object turns by Δψ, the
+    four fingers' relocations must together slide -4 Δψ: each finger holds through the other
+    three's gaits and turns with the object meanwhile."""
+    b = np.asarray(breaking_finger)
+    ends = np.flatnonzero((b[:-1] >= 0) & (b[1:] != b[:-1]))
+    starts = np.flatnonzero((b >= 0) & (np.r_[-1, b[:-1]] != b))
+    slides = []
+    for end in ends:
+        start, k = starts[starts <= end][-1], b[end]
+        R = quat_to_rotation(pose[[start, end], 3:7])
+        p_O = np.einsum("nji,nj->ni", R, fingertips[[start, end], k] - pose[[start, end], :3])
+        azimuth = np.arctan2(p_O[:, 1], p_O[:, 0])
+        slides.append((azimuth[1] - azimuth[0] + np.pi) % (2 * np.pi) - np.pi)
+    return np.array(slides)
+
+
 def compute_metrics(log: dict, lift_duration: float, wall_time_s: float,
                     controller_tick_ms: dict | None, solver_failures: int) -> dict:
     """The metrics.json of DESIGN §4 from a run's log arrays (any length, even empty: a run

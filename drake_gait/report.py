@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_gait.hand import HandModel
+from drake_gait.hand import N_FINGERS, HandModel
+from drake_gait.metrics import relocation_slides
 from drake_gait.plots import plot_disturbance, plot_run
 from drake_gait.scenario import load_scenario
 
@@ -16,7 +17,7 @@ def _fmt(value, unit="", scale=1.0, digits=3):
     return "—" if value is None else f"{scale * value:.{digits}f}{unit}"
 
 
-def paper_table(metrics: dict, log: dict) -> list[tuple[str, str, str]]:
+def paper_table(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, str, str]]:
     """(quantity, the paper's §6.3, this run) rows."""
     gaiting = np.flatnonzero(np.asarray(log["breaking_finger"]) >= 0)
     first_gait = float(log["t"][gaiting[0]]) if len(gaiting) else None
@@ -34,6 +35,25 @@ def paper_table(metrics: dict, log: dict) -> list[tuple[str, str, str]]:
         ("LP's optimal Q̇ during gaits", "positive (Fig. 8)",
          _fmt(metrics.get("gait_quality_rate_positive"), " % of gait samples > 0", 100, 0)),
         ("controller time per step", "< 1 ms average", _fmt(tick, " ms median")),
+        *_slide_rows(metrics, log, hand),
+    ]
+
+
+def _slide_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, str, str]]:
+    """How far the relocations slid back, against how far they must to keep pace (the paper
+    reports neither; without the pace the grasp creeps round with the object)."""
+    fingertips = []
+    for q in log["q"]:
+        hand.update(q)
+        fingertips.append(hand.fingertip_positions())
+    slides = relocation_slides(np.array(fingertips), log["object_pose"], log["breaking_finger"])
+    if not len(slides) or metrics["rotation_rad"] is None:
+        return []
+    return [
+        ("mean relocation slide, object frame", "—", _fmt(-np.degrees(slides.mean()), "° back",
+                                                          digits=0)),
+        ("slide that keeps the grasp in place", "—", _fmt(
+            np.degrees(N_FINGERS * metrics["rotation_rad"] / len(slides)), "° back", digits=0)),
     ]
 
 
@@ -53,7 +73,7 @@ def report(run_dir: Path) -> list[Path]:
                                         run_dir / "disturbance.png"))
     lines = [f"# drake-gait run: {run_dir}", "",
              "| quantity | paper (§6.3) | this run |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in paper_table(metrics, log)]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in paper_table(metrics, log, hand)]
     lines += ["", "Figures: " + ", ".join(f"![{p.stem}]({p.name})" for p in written), ""]
     (run_dir / "report.md").write_text("\n".join(lines))
     return [*written, run_dir / "report.md"]

@@ -98,6 +98,52 @@ def test_gait_metrics_come_from_the_logged_quality_rate():
     assert m["max_yaw_rad"] == pytest.approx(0.0)
 
 
+def test_relocation_slides_are_fingertip_azimuths_in_the_object_frame():
+    """The object turns at 0.5 rad/s about z from (0.1, 0, 0); fingertip 2 stands still in W
+    through its first gait (slides back by the turn), then turns with the object through its
+    second (slides 0); a gait still running at the end is not counted."""
+    from drake_gait.metrics import relocation_slides
+
+    t = np.linspace(0.0, 1.9, 20)
+    psi = 0.5 * t
+    pose = np.zeros((20, 7))
+    pose[:, 0] = 0.1
+    pose[:, 3], pose[:, 6] = np.cos(psi / 2), np.sin(psi / 2)
+    b = np.full(20, -1)
+    b[2:7], b[9:14], b[17:] = 2, 2, 1
+
+    def around(angle):  # points 4 cm from the object's axis at these world azimuths
+        angle = np.broadcast_to(angle, (20,))
+        return np.stack([0.1 + 0.04 * np.cos(angle), 0.04 * np.sin(angle), np.zeros(20)], 1)
+
+    tips = np.zeros((20, 4, 3))
+    tips[:, 2] = around(psi[2])
+    tips[9:14, 2] = around(psi + 1.0)[9:14]
+    slides = relocation_slides(tips, pose, b)
+    np.testing.assert_allclose(slides, [-(psi[6] - psi[2]), 0.0], atol=1e-12)
+
+
+def test_report_tables_the_relocation_slides_against_the_pace(hand):
+    """A still hand and an object turning under it at 0.5 rad/s: each of the two gaits slides
+    back by what the object turned from its first sample to its last (0.4 s: 0.2 rad), and
+    keeping pace asks four times the whole turn (0.95 rad) shared by the two."""
+    from drake_gait.bench import BENCH_POSTURE
+    from drake_gait.report import paper_table
+
+    t = np.linspace(0.0, 1.9, 20)
+    psi = 0.5 * t
+    pose = np.zeros((20, 7))
+    pose[:, 3], pose[:, 6] = np.cos(psi / 2), np.sin(psi / 2)
+    b = np.full(20, -1)
+    b[2:7], b[9:14] = 2, 0
+    log = {"t": t, "object_pose": pose, "breaking_finger": b, "q": np.tile(BENCH_POSTURE, (20, 1))}
+    metrics = {"max_position_error_m": 0.0, "max_orientation_error_rad": 0.0, "dropped": False,
+               "rotation_rad": psi[-1], "gait_count": 2, "gait_quality_rate_positive": 1.0}
+    rows = {name: value for name, _, value in paper_table(metrics, log, hand)}
+    assert rows["mean relocation slide, object frame"] == f"{np.degrees(0.2):.0f}° back"
+    assert rows["slide that keeps the grasp in place"] == f"{np.degrees(4 * 0.95 / 2):.0f}° back"
+
+
 def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_run):
     out, _ = short_run
     assert main(["report", str(out)]) == 0
