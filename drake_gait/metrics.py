@@ -70,30 +70,45 @@ def drop_time(t: np.ndarray, pose: np.ndarray, pose_desired: np.ndarray,
     return min(candidates)
 
 
+def gait_windows(breaking_finger: np.ndarray) -> list[tuple[int, int, int]]:
+    """(first sample, last sample, finger) of each stretch in which one finger is gaiting, in
+    order; a stretch whose last sample is the log's last is still running."""
+    b = np.asarray(breaking_finger)
+    if not len(b):
+        return []
+    edges = np.flatnonzero(np.diff(b)) + 1
+    return [(int(start), int(end) - 1, int(b[start]))
+            for start, end in zip(np.r_[0, edges], np.r_[edges, len(b)]) if b[start] >= 0]
+
+
+def finished_gait_windows(breaking_finger: np.ndarray) -> list[tuple[int, int, int]]:
+    """gait_windows of the relocations that handed back (to −1 or another finger)."""
+    last = len(breaking_finger) - 1
+    return [w for w in gait_windows(breaking_finger) if w[1] < last]
+
+
 def gait_count(breaking_finger: np.ndarray) -> int:
     """Finished finger relocations: each time a gaiting finger hands back (to −1 or another)."""
-    b = np.asarray(breaking_finger)
-    return int(np.sum((b[:-1] >= 0) & (b[1:] != b[:-1])))
+    return len(finished_gait_windows(breaking_finger))
 
 
-def relocation_slides(fingertips: np.ndarray, pose: np.ndarray,
-                      breaking_finger: np.ndarray) -> np.ndarray:
+def relocation_slides(q: np.ndarray, pose: np.ndarray, breaking_finger: np.ndarray,
+                      fingertip_positions) -> np.ndarray:
     """How far each finished relocation moved its fingertip around the object (rad), one per
     gait in order: the change of the fingertip centre's azimuth about the object's z axis, in
     the object's frame, from the gait's first sample to its last (negative: against the turn).
 
-    fingertips (N, 4, 3) are the fingertip centres in W (forward kinematics of the logged q),
-    pose (N, 7) the object's. To keep the grasp where it is while the object turns by Δψ, the
-    four fingers' relocations must together slide -4 Δψ: each finger holds through the other
-    three's gaits and turns with the object meanwhile."""
-    b = np.asarray(breaking_finger)
-    ends = np.flatnonzero((b[:-1] >= 0) & (b[1:] != b[:-1]))
-    starts = np.flatnonzero((b >= 0) & (np.r_[-1, b[:-1]] != b))
+    q (N, 12) and pose (N, 7) are the logged joint angles and object poses;
+    ``fingertip_positions(q_i)`` gives the four fingertip centres in W (4, 3), forward
+    kinematics evaluated only at each gait's two ends. To keep the grasp where it is while the
+    object turns by Δψ, the four fingers' relocations must together slide -4 Δψ: each finger
+    holds through the other three's gaits and turns with the object meanwhile."""
     slides = []
-    for end in ends:
-        start, k = starts[starts <= end][-1], b[end]
-        R = quat_to_rotation(pose[[start, end], 3:7])
-        p_O = np.einsum("nji,nj->ni", R, fingertips[[start, end], k] - pose[[start, end], :3])
+    for start, end, k in finished_gait_windows(breaking_finger):
+        ends = [start, end]
+        R = quat_to_rotation(pose[ends, 3:7])
+        p_W = np.array([fingertip_positions(q[i])[k] for i in ends])
+        p_O = np.einsum("nji,nj->ni", R, p_W - pose[ends, :3])
         azimuth = np.arctan2(p_O[:, 1], p_O[:, 0])
         slides.append((azimuth[1] - azimuth[0] + np.pi) % (2 * np.pi) - np.pi)
     return np.array(slides)

@@ -13,19 +13,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from drake_gait.metrics import orientation_error, unwrapped_yaw  # noqa: E402
+from drake_gait.metrics import gait_windows, orientation_error, unwrapped_yaw  # noqa: E402
 
 FINGER_COLOURS = ["tab:red", "tab:green", "tab:blue", "goldenrod"]
 
 
 def _shade_gaits(ax, t, breaking_finger):
     """Shades each interval in which a finger is gaiting, in that finger's colour."""
-    b = np.asarray(breaking_finger)
-    edges = np.flatnonzero(np.diff(b)) + 1
-    for start, end in zip(np.r_[0, edges], np.r_[edges, len(b)]):
-        if b[start] >= 0:
-            ax.axvspan(t[start], t[min(end, len(t) - 1)], color=FINGER_COLOURS[b[start] % 4],
-                       alpha=0.15, lw=0)
+    for start, end, k in gait_windows(breaking_finger):
+        ax.axvspan(t[start], t[min(end + 1, len(t) - 1)], color=FINGER_COLOURS[k % 4],
+                   alpha=0.15, lw=0)
 
 
 def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list[Path]:

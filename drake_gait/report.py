@@ -42,12 +42,16 @@ def paper_table(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, st
 def _slide_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, str, str]]:
     """How far the relocations slid back, against how far they must to keep pace (the paper
     reports neither; without the pace the grasp creeps round with the object)."""
-    fingertips = []
-    for q in log["q"]:
+    if metrics["rotation_rad"] is None:
+        return []
+
+    def fingertip_positions(q):
         hand.update(q)
-        fingertips.append(hand.fingertip_positions())
-    slides = relocation_slides(np.array(fingertips), log["object_pose"], log["breaking_finger"])
-    if not len(slides) or metrics["rotation_rad"] is None:
+        return hand.fingertip_positions()
+
+    slides = relocation_slides(log["q"], log["object_pose"], log["breaking_finger"],
+                               fingertip_positions)
+    if not len(slides):
         return []
     return [
         ("mean relocation slide, object frame", "—", _fmt(-np.degrees(slides.mean()), "° back",

@@ -119,7 +119,8 @@ def test_relocation_slides_are_fingertip_azimuths_in_the_object_frame():
     tips = np.zeros((20, 4, 3))
     tips[:, 2] = around(psi[2])
     tips[9:14, 2] = around(psi + 1.0)[9:14]
-    slides = relocation_slides(tips, pose, b)
+    # q is the sample's index, so that the "forward kinematics" reads the tips above.
+    slides = relocation_slides(np.arange(20.0)[:, None], pose, b, lambda q: tips[int(q[0])])
     np.testing.assert_allclose(slides, [-(psi[6] - psi[2]), 0.0], atol=1e-12)
 
 
