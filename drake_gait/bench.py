@@ -119,11 +119,13 @@ def micro_benchmarks(n: int = 2000) -> dict:
     rng = np.random.default_rng(0)
     results = {}
 
-    # FingerGaitPlanner, finger 0 gaiting, mid-gait.
+    # FingerGaitPlanner, finger 0 gaiting, mid-gait, while the object turns.
+    omega = np.array([0.0, 0.0, 0.2])
     planner = FingerGaitPlanner(hand, config)
     context, state = _fixed_context(planner, q, in_contact=np.ones(N_FINGERS),
                                     normal_force=[0.4, 1.5, 1.5, 1.5], p_TC=p_TC,
-                                    breaking_finger=[0.0])
+                                    breaking_finger=[0.0],
+                                    V_WOd=SpatialVelocity(w=omega, v=np.zeros(3)))
     # A few ticks of memory, so that (8d)'s box is away from zero.
     for _ in range(10):
         context.SetDiscreteState(planner.EvalUniquePeriodicDiscreteUpdate(context))
@@ -135,8 +137,9 @@ def micro_benchmarks(n: int = 2000) -> dict:
     p_W, n_W = contact_points(hand, p_TC, np.ones(N_FINGERS))
     s = finger_slice(0)
     J = hand.jacobian(0, p_TC[:3])
+    p_aim = quality.turned_back(p_W[1:], p_W.mean(axis=0), omega, config.turn_lead_time)
     g = quality.quality_rate_gradient(
-        p_W[1:], p_W[0], J, q[s], hand.q_min[s], hand.q_max[s],
+        p_aim, p_W[0], J, q[s], hand.q_min[s], hand.q_max[s],
         quality.default_q_thres(hand.q_min[s], hand.q_max[s]), config.w1, config.w2)
     a = J.T @ n_W[0]
     qdot_prev = planner.memory(context)["qdot_prev"]
@@ -159,8 +162,8 @@ def micro_benchmarks(n: int = 2000) -> dict:
     context, state = _fixed_context(
         manipulation, q, in_contact=np.ones(N_FINGERS), p_TC=p_TC, breaking_finger=[-1.0],
         X_WO=RigidTransform(), X_WOd=RigidTransform(), V_WO=SpatialVelocity.Zero(),
-        V_WOd=SpatialVelocity(w=[0.0, 0.0, 0.2], v=np.zeros(3)),
-        A_WOd=SpatialAcceleration.Zero())
+        V_WOd=SpatialVelocity(w=omega, v=np.zeros(3)),
+        A_WOd=SpatialAcceleration.Zero(), release=[-1.0, 0.0])
     for _ in range(10):
         context.SetDiscreteState(manipulation.EvalUniquePeriodicDiscreteUpdate(context))
     tau = manipulation.GetOutputPort("tau")

@@ -135,10 +135,12 @@ def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged):
     for system in (planner, manipulation, mux):
         builder.Connect(breaking, system.GetInputPort("breaking_finger"))
     builder.Connect(planner.GetOutputPort("quality_rate"), analyzer.GetInputPort("quality_rate"))
+    builder.Connect(analyzer.GetOutputPort("release"), manipulation.GetInputPort("release"))
     for name in ("X_WO", "V_WO"):
         builder.Connect(tracker.GetOutputPort(name), manipulation.GetInputPort(name))
     for name in ("X_WOd", "V_WOd", "A_WOd"):
         builder.Connect(desired.GetOutputPort(name), manipulation.GetInputPort(name))
+    builder.Connect(desired.GetOutputPort("V_WOd"), planner.GetInputPort("V_WOd"))
     builder.Connect(planner.GetOutputPort("tau"), mux.GetInputPort("planner_tau"))
     builder.Connect(manipulation.GetOutputPort("tau"), mux.GetInputPort("manipulation_tau"))
     builder.Connect(mux.GetOutputPort("tau_cmd"), pid.GetInputPort("tau_cmd"))

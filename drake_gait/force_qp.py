@@ -227,7 +227,9 @@ class ContactForceQp:
     active finger, a squeeze margin the controller may ask for so that no
     holding finger unloads to zero normal force. ``f_min = 0`` is the paper's
     QP exactly (the row is then unbounded, since every pyramid edge already has
-    a positive normal component).
+    a positive normal component). The same rows take ``f_max``, an upper bound
+    per finger (a finger being unloaded before it breaks contact; also an
+    extension).
 
     A failed solve or non-finite input never raises: :meth:`solve` returns
     ``success=False`` with ``f = f_prev`` and increments :attr:`failures`.
@@ -299,8 +301,8 @@ class ContactForceQp:
         self._BtB = np.zeros((n_lam, n_lam))
         # (12c)'s matrix [G B, I]: the Δ block never changes.
         self._wrench_A = np.hstack([np.zeros((6, n_lam)), np.eye(6)])
-        # The bounds (12e) and the squeeze rows change only with the active set, μ and f_min:
-        # they are rewritten only when those change.
+        # The bounds (12e) and the squeeze rows change only with the active set, μ, f_min and
+        # f_max: they are rewritten only when those change.
         self._bounds_key = None
         self._ub = np.full(n_lam, np.inf)
 
@@ -358,6 +360,7 @@ class ContactForceQp:
         active: np.ndarray,
         f_min: float = 0.0,
         f_prev: np.ndarray | None = None,
+        f_max: np.ndarray | None = None,
     ) -> ForceQpSolution:
         """Solves (12) for this tick; without ``f_prev``, remembers the result as the next f_prev.
 
@@ -377,6 +380,8 @@ class ContactForceQp:
                 (:attr:`f_prev`) is neither read nor written, and a failure returns this
                 ``f_prev`` (with ``lam`` NaN, since only the forces are known). None (the
                 default) uses and updates the remembered previous solution.
+            f_max: (N,) maximum normal force [N] of each active finger (extension; inf: no
+                bound; None: none at all). A bound below ``f_min`` wins.
         """
         N, n_edges = self.n_contacts, self.n_edges
         f_prev = self._checked_f_prev(f_prev)
@@ -400,11 +405,14 @@ class ContactForceQp:
                     # friction may be undefined (NaN) and, with λ_i = 0, do not matter.
                     points[i], normals[i], mus[i] = p_O, (0.0, 0.0, 1.0), 0.0
             f_min = float(f_min)
+            f_max = () if f_max is None else tuple(
+                np.asarray(f_max, dtype=float).reshape(N).tolist())
             if not all(map(math.isfinite, [*p_O, *(x for p in points for x in p)])):
                 raise ValueError("non-finite contact point or object origin")
-            if not (np.isfinite(F_des).all() and math.isfinite(f_min)):
+            if not (np.isfinite(F_des).all() and math.isfinite(f_min)
+                    and all(not math.isnan(b) for b in f_max)):
                 G = self._grasp_map(points, p_O, holding)
-                raise ValueError("non-finite F_des or f_min")
+                raise ValueError("non-finite F_des or f_min, or NaN f_max")
             # Rejects non-finite or zero normals and bad mu.
             edges = [_pyramid_edges(n, m, n_edges) for n, m in zip(normals, mus)]
         except (ValueError, TypeError):
@@ -443,7 +451,7 @@ class ContactForceQp:
         )
         self._wrench_A[:, : N * n_edges] = GB
         self._wrench.evaluator().UpdateCoefficients(self._wrench_A, F_des)
-        key = (active.tobytes(), tuple(mus), f_min)
+        key = (active.tobytes(), tuple(mus), f_min, f_max)
         if key != self._bounds_key:
             mu = np.array(mus)
             self._ub = np.where(np.repeat(active, n_edges), np.inf, 0.0)
@@ -451,9 +459,10 @@ class ContactForceQp:
             # n_i · f_i = n_i · B_i λ_i, and every unit edge of a pyramid about n_i has the
             # normal component 1 / sqrt(1 + mu_i²).
             normal_rows = self._finger_rows * (1.0 / np.sqrt(1.0 + mu * mu))[:, None]
-            squeeze_lb = np.where(active & (f_min > 0), f_min, -np.inf)
-            self._squeeze.evaluator().UpdateCoefficients(
-                normal_rows, squeeze_lb, np.full(N, np.inf))
+            squeeze_ub = np.array(f_max) if f_max else np.full(N, np.inf)
+            squeeze_ub = np.where(active, np.maximum(squeeze_ub, 0.0), np.inf)
+            squeeze_lb = np.where(active & (f_min > 0), np.minimum(f_min, squeeze_ub), -np.inf)
+            self._squeeze.evaluator().UpdateCoefficients(normal_rows, squeeze_lb, squeeze_ub)
             self._bounds_key = key
         ub = self._ub
 

@@ -182,6 +182,22 @@ def object_grasp_quality_gradient(p_static, p_free) -> np.ndarray:
     return np.array(dQ_o)
 
 
+def turned_back(points, centre, omega, lead_time: float) -> np.ndarray:
+    """``points`` (n, 3) rotated about the axis through ``centre`` along ``omega`` (rad/s) by
+    −|omega|·lead_time: where points that turn with that angular velocity were ``lead_time``
+    seconds ago (Rodrigues' formula). A zero rate or lead returns them unchanged."""
+    points = np.asarray(points, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    rate = math.sqrt(float(omega @ omega))
+    if rate == 0.0 or lead_time == 0.0:
+        return points
+    k = omega / rate
+    angle = -rate * lead_time
+    r = points - centre
+    cos, sin = math.cos(angle), math.sin(angle)
+    return centre + r * cos + np.cross(k, r) * sin + np.outer(r @ k, k) * (1.0 - cos)
+
+
 def remaining_grasp_quality(p_static) -> float:
     """Twice the area of the triangle of three contacts (§3's "grasp quality of remaining
     fingers"), scaled like Q_o of eq. (2) so the two compare directly."""

@@ -120,11 +120,30 @@ class ControllerConfig:
     max_gait_time: float = 2.5
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
     back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
+    release_time: float = 0.1
+    """Extension of §3's gait start (s): for this long before the breaking finger lifts off, the
+    other three take its load over, its normal force capped at a share falling linearly to 0
+    (GraspQualityAnalyzer, RELEASE); 0 is the paper's abrupt break. With 0.1 s, 94 % of the
+    gaits started with at most 2 N on their finger (4 % without), and the object slipped back
+    by more than 0.1 rad in the first 0.15 s of 1.4 % of the gaits, against 2.4 % (the first 71
+    headline trials, with ``turn_lead_time``)."""
     max_normal_gap: float = 3.4
     """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
     a ``quality.normal_gap`` of at most this many radians may break contact; 0 is the paper's
     rule. 3.4 rad (195°) admits the symmetric grasp less one finger (180°) and its wobble, not
     three contacts on one side of the object, whose force QP then failed or asked for ~100 N."""
+    turn_lead_time: float = 3.5
+    """Extension of eq. (7)'s Q_o gradient (s): the gaiting finger heads for the best place
+    among its three partners as they were this long ago, had they turned with the commanded
+    angular velocity (``quality.turned_back`` about the four contacts' centroid); 0 is the
+    paper's gradient. Q_o's optimum is the middle of the partners, who move on with the object,
+    so under the paper's gradient every relocation ends where the grasp has already turned to:
+    the grasp creeps round with the object until the joints run out (README, "creep"). A
+    finger that lands behind the middle is carried forward past it during its hold. With 3.5 s
+    (0.7 rad at 0.2 rad/s) a holding finger sat at a joint limit 3.4 % of the time instead of
+    11 %, and 20 % of the held trials ended more than 0.1 rad behind the command instead of 34 %
+    (the first 66 headline trials; 0.4 and 1.0 rad held the paper's cylinder less long than
+    0.7 — measured)."""
     gait_rest: int = 0
     """Extension of §3's choice of I_b: a finger that relocated in one of the last
     ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:
@@ -484,8 +503,9 @@ def _validate_controller(c: ControllerConfig) -> None:
     for name in ("qdot_max", "sigma", "friction", "hold_stiffness"):
         _positive(f"controller.{name}", getattr(c, name))
     for name in ("w1", "w2", "contact_damping", "max_normal_gap", "finger_clearance",
-                 "min_gait_time", "min_hold_time", "max_gait_time", "gait_normal_force",
-                 "min_normal_force", "torque_kp", "torque_ki", "torque_kd", "hold_squeeze"):
+                 "turn_lead_time", "release_time", "min_gait_time", "min_hold_time",
+                 "max_gait_time", "gait_normal_force", "min_normal_force", "torque_kp",
+                 "torque_ki", "torque_kd", "hold_squeeze"):
         _non_negative(f"controller.{name}", getattr(c, name))
     if c.pyramid_edges < 3:
         raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")

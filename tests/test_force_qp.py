@@ -305,6 +305,32 @@ def test_minimum_normal_force_is_respected(active):
     assert np.linalg.norm(squeezed.delta[:3]) < 1e-3
 
 
+def test_maximum_normal_force_unloads_one_finger_and_the_others_take_over():
+    """f_max caps one finger's normal force (a finger being unloaded before it breaks
+    contact); the other three still apply F_des, and an infinite bound changes nothing."""
+    p_WC, n_W, p_WO = cylinder_grasp()
+    F_des = np.array([2.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
+    free = ContactForceQp(alpha=NEAR_EXACT_ALPHA).solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    normal = np.einsum("ij,ij->i", free.f, n_W)
+    cap = 0.3 * normal[0]
+    assert normal[0] > 1.0  # the bound binds
+    qp = ContactForceQp(alpha=NEAR_EXACT_ALPHA)
+    capped = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=[cap, np.inf, np.inf, np.inf])
+    assert capped.success
+    normal = np.einsum("ij,ij->i", capped.f, n_W)
+    assert normal[0] <= cap + 1e-6
+    assert_inside_pyramids(capped, n_W, 1.0, ALL_ACTIVE)
+    G = grasp_map(p_WC, p_WO)
+    np.testing.assert_allclose(G @ capped.f.reshape(-1), F_des, atol=1e-6 * np.linalg.norm(F_des))
+    # A zero bound is the breaking finger's zero force, with its columns still in G.
+    zero = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=[0.0, np.inf, np.inf, np.inf],
+                    f_min=0.5)
+    assert zero.success and np.linalg.norm(zero.f[0]) < 1e-6
+    unbounded = ContactForceQp(alpha=NEAR_EXACT_ALPHA).solve(
+        F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=np.full(4, np.inf))
+    np.testing.assert_allclose(unbounded.f, free.f, atol=1e-9)
+
+
 def test_matches_independent_nnls_on_random_instances():
     rng = np.random.default_rng(3)
     qp = ContactForceQp(alpha=PAPER_ALPHA)
@@ -357,6 +383,7 @@ def test_previous_force_term_and_reset():
         lambda a: a["p_WO"].__setitem__(0, np.nan),
         lambda a: a.__setitem__("mu", np.nan),
         lambda a: a.__setitem__("f_min", np.nan),
+        lambda a: a.__setitem__("f_max", [np.inf, np.nan, np.inf, np.inf]),
         lambda a: a.__setitem__("F_des", np.zeros(5)),
     ],
 )

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydrake.multibody.math import SpatialVelocity
 
 from drake_gait import quality
 from drake_gait.bench import BENCH_POSTURE
@@ -35,6 +36,7 @@ def _make(hand, p_TC, breaking_finger=0, v=None, **config):
         p_TC=p_TC,
         breaking_finger=breaking_finger,
     )
+    dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity.Zero())
     return dut, context, cfg
 
 
@@ -53,8 +55,9 @@ def _out(dut, context, name):
     return value[0] if len(value) == 1 else value
 
 
-def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None):
-    """J, n, g of finger k, computed here from the pure modules."""
+def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None, omega=(0.0, 0.0, 0.0)):
+    """J, n, g of finger k, computed here from the pure modules; ``omega`` the desired angular
+    velocity of the object."""
     hand.update(q)
     s = finger_slice(k)
     p_W = []
@@ -65,8 +68,10 @@ def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None):
             n_W = n
     p_W = np.array(p_W)
     J = hand.jacobian(k, p_TC[3 * k : 3 * k + 3] if in_contact else np.zeros(3))
+    p_aim = quality.turned_back(
+        np.delete(p_W, k, axis=0), p_W.mean(axis=0), omega, cfg.turn_lead_time)
     g = quality.quality_rate_gradient(
-        np.delete(p_W, k, axis=0),
+        p_aim,
         p_W[k],
         J,
         q[s],
@@ -158,6 +163,30 @@ def test_quality_rate_is_g_dot_qdot_des_and_positive(hand, p_TC):
     rate = _out(dut, context, "quality_rate")
     assert rate == pytest.approx(g @ _out(dut, context, "qdot_des"), rel=1e-12)
     assert rate > 0.0
+
+
+def test_turn_lead_aims_between_where_the_partners_were(hand, p_TC):
+    """With a desired turn, g is eq. (7)'s gradient at the holding contacts turned back by
+    ω · turn_lead_time about the contacts' centroid; without one, at the contacts themselves."""
+    omega = np.array([0.0, 0.0, 0.2])
+    dut, context, cfg = _make(hand, p_TC)
+    dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity(w=omega, v=np.zeros(3)))
+    for _ in range(3):
+        _tick(dut, context, cfg.period)
+    _, _, g = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg, omega=omega)
+    _, _, g_paper = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
+    assert cfg.turn_lead_time > 0.0
+    cosine = g @ g_paper / (np.linalg.norm(g) * np.linalg.norm(g_paper))
+    assert cosine < 0.99  # a different direction: the test tells the two apart
+    rate = _out(dut, context, "quality_rate")
+    assert rate == pytest.approx(g @ _out(dut, context, "qdot_des"), rel=1e-12)
+
+    dut, context, cfg = _make(hand, p_TC, turn_lead_time=0.0)
+    dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity(w=omega, v=np.zeros(3)))
+    for _ in range(3):
+        _tick(dut, context, cfg.period)
+    rate = _out(dut, context, "quality_rate")
+    assert rate == pytest.approx(g_paper @ _out(dut, context, "qdot_des"), rel=1e-12)
 
 
 def test_normal_force_term_pushes_into_the_object(hand, p_TC):

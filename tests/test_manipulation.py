@@ -51,6 +51,7 @@ def make(hand, p_TC, config=CONFIG, mass=MASS, breaking=-1.0, in_contact=(1, 1, 
     dut.GetInputPort("V_WO").FixValue(context, SpatialVelocity.Zero())
     dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity.Zero())
     dut.GetInputPort("A_WOd").FixValue(context, SpatialAcceleration.Zero())
+    dut.GetInputPort("release").FixValue(context, [-1.0, 0.0])
     return dut, context
 
 
@@ -137,6 +138,35 @@ def test_breaking_finger_gets_zero_torque_and_force(hand, p_TC):
     assert np.sum(f[:, 2]) == pytest.approx(MASS * G, rel=1e-3)
     for k in (0, 1, 3):
         assert np.abs(out["tau"][finger_slice(k)]).max() > 1e-2
+
+
+def test_a_finger_under_release_is_capped_at_its_share_of_its_first_load(hand, p_TC):
+    """During the analyzer's RELEASE of finger 2 its normal force may be at most the share
+    times what it carried when the release began; the others carry the rest, and the finger
+    keeps its holding torque J_2ᵀ f*_2 + N_2 (the planner takes it over only at the gait)."""
+    dut, context = make(hand, p_TC)
+    tick(dut, context)
+    _, _, n_W = contacts(p_TC)
+    load = outputs(dut, context)["f"].reshape(4, 3)[2] @ n_W[2]
+    assert load > 1.0
+    for share in (1.0, 0.5, 0.2):
+        dut.GetInputPort("release").FixValue(context, [2.0, share])
+        out = outputs(dut, context)
+        f = out["f"].reshape(4, 3)
+        assert f[2] @ n_W[2] <= share * load + 1e-6
+        assert np.sum(f[:, 2]) == pytest.approx(MASS * G, rel=1e-3)
+        tick(dut, context)
+    assert f[2] @ n_W[2] < 0.5 * load  # the cap bound: the test tells it apart
+    other, _, _ = contacts(p_TC)
+    J = other.jacobian(2, p_TC.reshape(4, 3)[2])
+    np.testing.assert_allclose(out["tau"][finger_slice(2)],
+                               J.T @ f[2] + other.gravity_compensation()[finger_slice(2)],
+                               rtol=1e-10, atol=1e-12)
+    # Once the release is over the next one measures its load afresh.
+    dut.GetInputPort("release").FixValue(context, [-1.0, 0.0])
+    tick(dut, context)
+    dut.GetInputPort("release").FixValue(context, [2.0, 1.0])
+    assert outputs(dut, context)["f"].reshape(4, 3)[2] @ n_W[2] > 0.5 * load
 
 
 def test_integral_grows_with_a_height_error_and_saturates(hand, p_TC):

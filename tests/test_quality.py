@@ -16,6 +16,7 @@ from drake_gait.quality import (
     overall_quality,
     quality_rate_gradient,
     remaining_grasp_quality,
+    turned_back,
 )
 
 # Unit right triangle in z = 0, counter-clockwise about +z; with (0, 1, 0) a unit square.
@@ -184,6 +185,42 @@ def test_q_o_gradient_hand_worked_edge_and_vertex():
 def test_overall_quality_hand_worked():
     assert overall_quality(2.0, -0.5) == pytest.approx(0.99 * 2.0 - 0.01 * 0.5, abs=1e-15)
     assert overall_quality(2.0, -0.5, w1=0.3, w2=0.7) == pytest.approx(0.25, abs=1e-15)
+
+
+# --- the turn lead of the Q_o gradient (an extension) -----------------------------------------
+
+
+def test_turned_back_hand_worked_about_z():
+    """0.2 rad/s about +z for 2.5 s: back by 0.5 rad about the vertical through the centre."""
+    centre = np.array([1.0, 2.0, 3.0])
+    points = centre + np.array([[0.1, 0.0, 0.5], [0.0, -0.2, 0.0], [0.0, 0.0, 0.7]])
+    got = turned_back(points, centre, [0.0, 0.0, 0.2], 2.5)
+    c, s = np.cos(0.5), np.sin(0.5)
+    expected = centre + np.array([[0.1 * c, -0.1 * s, 0.5], [-0.2 * s, -0.2 * c, 0.0],
+                                  [0.0, 0.0, 0.7]])  # a point on the axis stays
+    np.testing.assert_allclose(got, expected, atol=1e-15)
+
+
+def test_turned_back_undoes_the_turn_about_any_axis():
+    """Rigid, about the axis through the centre, and for a short lead the points move by
+    -ω × (p - c) · lead: the velocity of points turning with ω, backwards."""
+    rng = np.random.default_rng(4)
+    points, centre, omega = rng.normal(size=(3, 3)), rng.normal(size=3), rng.normal(size=3)
+    got = turned_back(points, centre, omega, 1.3)
+    d = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)  # noqa: E731
+    np.testing.assert_allclose(d(got), d(points), atol=1e-12)
+    np.testing.assert_allclose((got - centre) @ omega, (points - centre) @ omega, atol=1e-12)
+    h = 1e-6
+    step = (turned_back(points, centre, omega, h) - points) / h
+    np.testing.assert_allclose(step, -np.cross(omega, points - centre), atol=1e-5)
+    # Forwards again by the same angle gives the points back.
+    np.testing.assert_allclose(turned_back(got, centre, -omega, 1.3), points, atol=1e-12)
+
+
+def test_turned_back_without_turn_or_lead_is_the_identity():
+    points = np.arange(9.0).reshape(3, 3)
+    np.testing.assert_array_equal(turned_back(points, np.zeros(3), np.zeros(3), 3.5), points)
+    np.testing.assert_array_equal(turned_back(points, np.zeros(3), [0, 0, 0.2], 0.0), points)
 
 
 # --- c_Ib of §4.2 ------------------------------------------------------------------------------

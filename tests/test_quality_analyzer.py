@@ -8,7 +8,13 @@ from drake_gait import quality
 from drake_gait.bench import BENCH_POSTURE
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
-from drake_gait.systems.quality_analyzer import GAIT, HOLD, GraspQualityAnalyzer, contact_points
+from drake_gait.systems.quality_analyzer import (
+    GAIT,
+    HOLD,
+    RELEASE,
+    GraspQualityAnalyzer,
+    contact_points,
+)
 
 # Above any Q this hand reaches (Q_o is a few 1e-3 m^2, Q_h <= 0): every tick "wants" a gait.
 LOW_QUALITY = dict(quality_threshold=1.0)
@@ -97,7 +103,7 @@ def test_quality_matches_the_quality_module(hand, p_TC):
 
 
 def test_starts_a_gait_when_quality_is_low_but_not_before_min_hold_time(hand, p_TC):
-    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY, release_time=0.0)
     t_start = _run_until_mode(dut, context, cfg, GAIT)
     assert t_start == pytest.approx(cfg.min_hold_time)
     hand.update(BENCH_POSTURE)
@@ -249,8 +255,32 @@ def test_no_chatter_when_rate_hovers_around_delta(hand, p_TC):
     segment_starts = np.r_[0, switches]
     for begin, end in zip(segment_starts[:-1], segment_starts[1:]):
         dwell = times[end] - times[begin]
-        min_dwell = cfg.max_gait_time if modes[begin] == GAIT else cfg.min_hold_time
+        min_dwell = {GAIT: cfg.max_gait_time, HOLD: cfg.min_hold_time,
+                     RELEASE: cfg.release_time}[modes[begin]]
         assert dwell >= min_dwell - 1e-9, (modes[begin], times[begin], dwell)
+
+
+def test_release_hands_the_load_over_before_the_gait(hand, p_TC):
+    """With release_time > 0 the chosen finger first holds on for release_time with I_b = −1
+    while its share of the load falls linearly from 1 to 0; then its gait starts."""
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    assert cfg.release_time > 0.0
+    t_release = _run_until_mode(dut, context, cfg, RELEASE)
+    assert t_release == pytest.approx(cfg.min_hold_time)
+    k, share = _out(dut, context, "release")
+    assert share == 1.0 and _out(dut, context, "breaking_finger") == -1
+    shares = [share]
+    while _out(dut, context, "mode") == RELEASE:
+        t = context.get_time()
+        _tick(dut, context, cfg.period)
+        assert _out(dut, context, "breaking_finger") in (-1, k)
+        if _out(dut, context, "mode") == RELEASE:
+            shares.append(_out(dut, context, "release")[1])
+            assert shares[-1] == pytest.approx(1.0 - (t - t_release) / cfg.release_time)
+    assert t - t_release == pytest.approx(cfg.release_time)
+    assert np.all(np.diff(shares) < 0.0) and shares[-1] < 2 * cfg.period / cfg.release_time
+    assert _out(dut, context, "mode") == GAIT and _out(dut, context, "breaking_finger") == k
+    np.testing.assert_array_equal(_out(dut, context, "release"), [-1.0, 0.0])
 
 
 def test_a_sustained_small_rate_ends_the_gait_after_stop_window(hand, p_TC):

@@ -349,8 +349,8 @@ def test_failing_lp_and_qp_fall_back_and_are_counted_with_their_time(monkeypatch
         forced["lp"] += 1
         return self._fail(np.asarray(g, dtype=float), np.asarray(qdot_prev, dtype=float))
 
-    def flaky_qp(self, F_des, p_WC, n_W, p_WO, mu, active, f_min=0.0, f_prev=None):
-        solution = qp_solve(self, F_des, p_WC, n_W, p_WO, mu, active, f_min, f_prev)
+    def flaky_qp(self, F_des, p_WC, n_W, p_WO, mu, active, f_min=0.0, f_prev=None, **kwargs):
+        solution = qp_solve(self, F_des, p_WC, n_W, p_WO, mu, active, f_min, f_prev, **kwargs)
         forced["qp_calls"] += 1
         if forced["qp_calls"] % 4:
             return solution

@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_gait import quality
@@ -71,7 +72,9 @@ class FingerGaitPlanner(LeafSystem):
       location (the sphere's centre when the fingertip is not in contact);
     - g from eq. (7) (``quality.quality_rate_gradient``) with the other three tactile contact
       points as the static ones and p_free the fingertip's contact point (sphere centre when
-      not in contact), as in ``GraspQualityAnalyzer``;
+      not in contact), as in ``GraspQualityAnalyzer``; with ``config.turn_lead_time`` > 0 (an
+      extension) the static ones as they were that long ago, had they turned with the desired
+      angular velocity (``quality.turned_back`` about the four contacts' centroid);
     - n_Ib: the tactile normal when in contact, else the unit vector from the fingertip centre
       towards the centroid of the other three contact points — inferred from the hand alone;
     - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
@@ -102,6 +105,7 @@ class FingerGaitPlanner(LeafSystem):
         - normal_force
         - p_TC
         - breaking_finger
+        - V_WOd
         output_ports:
         - tau
         - qdot_des
@@ -111,10 +115,11 @@ class FingerGaitPlanner(LeafSystem):
 
     Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
     ``p_TC`` (12) the tactile contact locations in the fingertip frames; ``breaking_finger``
-    (1) I_b from the analyzer, −1 when none. ``tau`` (12) N·m; ``qdot_des`` (3) rad/s;
-    ``quality_rate`` (1) g·q̇_des; ``last_quality_rate`` (1) the Q̇ of the last tick, held until
-    the next (what a log should record: the value the analyzer acted on, without planning again
-    at the logger's time); ``lp_failures`` (1) failed ticks so far.
+    (1) I_b from the analyzer, −1 when none; ``V_WOd`` the desired spatial velocity of the
+    object (the task's command, read only for ``config.turn_lead_time``). ``tau`` (12) N·m;
+    ``qdot_des`` (3) rad/s; ``quality_rate`` (1) g·q̇_des; ``last_quality_rate`` (1) the Q̇ of
+    the last tick, held until the next (what a log should record: the value the analyzer acted
+    on, without planning again at the logger's time); ``lp_failures`` (1) failed ticks so far.
     """
 
     def __init__(self, hand: HandModel, config: ControllerConfig, timer: TickTimer | None = None):
@@ -133,6 +138,8 @@ class FingerGaitPlanner(LeafSystem):
         self._normal_force = self.DeclareVectorInputPort("normal_force", N_FINGERS)
         self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
         self._breaking_finger = self.DeclareVectorInputPort("breaking_finger", 1)
+        self._V_WOd = self.DeclareAbstractInputPort(
+            "V_WOd", AbstractValue.Make(SpatialVelocity.Zero()))
 
         x0 = np.zeros(_STATE_SIZE)
         x0[_FINGER] = -1.0
@@ -218,8 +225,12 @@ class FingerGaitPlanner(LeafSystem):
         J = hand.jacobian(k, p_TQ)
         p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call
         q_min, q_max = hand.q_min[s], hand.q_max[s]
+        p_aim = p_static
+        if cfg.turn_lead_time > 0.0:
+            omega = self._V_WOd.Eval(context).rotational()
+            p_aim = quality.turned_back(p_static, p_W.mean(axis=0), omega, cfg.turn_lead_time)
         g = quality.quality_rate_gradient(
-            p_static,
+            p_aim,
             p_W[k],
             J,
             q[s],

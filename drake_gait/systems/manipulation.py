@@ -45,6 +45,7 @@ class _Tick:
     integral: np.ndarray  # (6,) ∫e dt after this tick
     last_normal: np.ndarray  # (4, 3) the last inward normal each fingertip sensed (0: none)
     fault: bool  # no new force solution this tick
+    release_load: float = np.nan  # the releasing finger's normal force when its release began
 
     @classmethod
     def empty(cls) -> _Tick:
@@ -60,18 +61,20 @@ class _Tick:
     def memory(self) -> np.ndarray:
         """The next discrete memory, in the layout of _MEMORY."""
         return np.concatenate(
-            (self.integral, self.f.reshape(-1), self.last_normal.reshape(-1), self.tau, self.F_des)
+            (self.integral, self.f.reshape(-1), self.last_normal.reshape(-1), self.tau, self.F_des,
+             [self.release_load])
         )
 
 
 # Layout of the memory group: ∫e, f* (f_prev of the next tick), the last sensed normals, τ and
-# F_des of the last good tick.
+# F_des of the last good tick, and the releasing finger's load (NaN: no release under way).
 _INTEGRAL = slice(0, 6)
 _F_PREV = slice(6, 18)
 _LAST_NORMAL = slice(18, 30)
 _TAU_PREV = slice(30, 42)
 _F_DES_PREV = slice(42, 48)
-_MEMORY_SIZE = 48
+_RELEASE_LOAD = 48
+_MEMORY_SIZE = 49
 
 
 def _all_finite(*arrays) -> bool:
@@ -93,7 +96,9 @@ class ManipulationController(LeafSystem):
        (:func:`~drake_gait.systems.tactile.contacts_in_world`), with μ = ``config.friction``,
        ``config.pyramid_edges``, ``config.alpha``, the squeeze margin
        ``config.min_normal_force`` and the previous tick's f* as f_prev. A finger takes part
-       when it is in contact and is not the breaking finger I_b.
+       when it is in contact and is not the breaking finger I_b. A finger under release (the
+       analyzer's RELEASE, an extension) is capped at its share of the normal force it carried
+       when the release began: the other three take its load over before it lifts off.
     3. ``τ_k = J_k(q, p_TC_k)ᵀ f*_k + N_k(q)`` for each finger in the QP (plus
        ``J_kᵀ D (v_obj − J_k q̇_k)`` with ``D = config.contact_damping`` > 0, an extension: see
        ``ControllerConfig``). The breaking finger gets τ = 0 (the gait planner commands it,
@@ -121,6 +126,7 @@ class ManipulationController(LeafSystem):
         - X_WOd
         - V_WOd
         - A_WOd
+        - release
         output_ports:
         - tau
         - F_des
@@ -159,10 +165,13 @@ class ManipulationController(LeafSystem):
         self._A_WOd = self.DeclareAbstractInputPort(
             "A_WOd", AbstractValue.Make(SpatialAcceleration())
         )
+        self._release = self.DeclareVectorInputPort("release", 2)
 
         # The tick-to-tick memory is one state group (one write per tick, not six), laid out
         # by _MEMORY; the failure count is its own group, exported as the qp_failures port.
-        self._memory = self.DeclareDiscreteState(_MEMORY_SIZE)
+        memory = np.zeros(_MEMORY_SIZE)
+        memory[_RELEASE_LOAD] = np.nan
+        self._memory = self.DeclareDiscreteState(memory)
         self._failures = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
@@ -190,12 +199,14 @@ class ManipulationController(LeafSystem):
         f_prev = memory[_F_PREV].reshape(N_FINGERS, 3)
         last_normal = memory[_LAST_NORMAL].reshape(N_FINGERS, 3)
         F_des_prev = memory[_F_DES_PREV]
+        release_load = memory[_RELEASE_LOAD]
 
         x = self._hand_state.Eval(context)
         contact_reading = self._in_contact.Eval(context)
         p_TC = self._p_TC.Eval(context).reshape(N_FINGERS, 3)
         breaking = self._breaking.Eval(context)
-        if not _all_finite(x, contact_reading, p_TC, breaking):
+        release = self._release.Eval(context)
+        if not _all_finite(x, contact_reading, p_TC, breaking, release):
             # Without trustworthy encoders or tactile readings no new torque can be computed.
             return _Tick(
                 memory[_TAU_PREV].copy(),
@@ -204,6 +215,7 @@ class ManipulationController(LeafSystem):
                 integral.copy(),
                 last_normal.copy(),
                 True,
+                memory[_RELEASE_LOAD],
             )
         I_b = int(round(breaking[0]))
         in_contact = contact_reading > 0.5
@@ -235,9 +247,18 @@ class ManipulationController(LeafSystem):
                 e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
             )
             c = self._config
+            k_r = int(round(release[0]))
+            f_max = None
+            if 0 <= k_r < N_FINGERS and active[k_r]:
+                if not np.isfinite(release_load):
+                    release_load = max(float(n_W[k_r] @ f_prev[k_r]), 0.0)
+                f_max = np.full(N_FINGERS, np.inf)
+                f_max[k_r] = release[1] * release_load
+            else:
+                release_load = np.nan
             solution = self._qp.solve(
                 F_des, p_WC, n_W, p_WO, c.friction, active, f_min=c.min_normal_force,
-                f_prev=f_prev,
+                f_prev=f_prev, f_max=f_max,
             )
             f, fault = solution.f, not solution.success
         else:
@@ -270,7 +291,7 @@ class ManipulationController(LeafSystem):
                     R_WT = hand.fingertip_frames()[1][k]
                     p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
                     tau[s] += (self._config.gait_normal_force * n) @ hand.jacobian(k, p_TQ)
-        return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault)
+        return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault, release_load)
 
     def _closing_direction(self, k: int, last_normal: np.ndarray, p_WO) -> np.ndarray | None:
         norm = np.linalg.norm(last_normal)

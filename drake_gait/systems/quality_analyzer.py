@@ -22,6 +22,9 @@ HOLD = 0
 """Mode: all four fingers hold the object."""
 GAIT = 1
 """Mode: finger I_b relocates (the other three hold)."""
+RELEASE = 2
+"""Mode: the other three fingers take over the load of the finger about to relocate, before
+it breaks contact (an extension: ``config.release_time``)."""
 
 FIRM_CONTACT_FORCE = 0.2
 """Default normal force (N) every fingertip must exceed before a gait may start: a "static
@@ -30,9 +33,8 @@ contact" of §3 that can carry load, not a graze at the tactile threshold (0.05 
 # Slack on the min-time comparisons, so that a time reached as a sum of periods still counts.
 _TIME_TOL = 1e-9
 
-# Discrete state layout.
-_MODE, _BREAKING, _T_MODE, _Q_H, _Q_O, _Q, _T_GAIN, _FAULTS = range(8)
-_STATE_SIZE = 8
+_NO_RELEASE = [-1.0, 0.0]
+"""The ``release`` output outside RELEASE: no finger, no load."""
 
 
 def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
@@ -67,7 +69,14 @@ class GraspQualityAnalyzer(LeafSystem):
     - HOLD → GAIT with the candidate when gaits are enabled (``gaits`` and ``config.gaits``;
       either switches them off), all four fingertips are in contact with a normal force
       >= ``firm_contact_force``, the hand has held for at least ``config.min_hold_time``, and
-      Q < ``config.quality_threshold`` (δ_Q).
+      Q < ``config.quality_threshold`` (δ_Q). With ``config.release_time`` > 0 (an extension)
+      the hand goes through RELEASE first: for that long the candidate still holds, I_b stays
+      −1, and ``release`` gives the candidate and the fraction of its load it may still carry,
+      falling linearly from 1 to 0 (the ManipulationController caps its normal force so); then
+      GAIT with the candidate. The paper breaks contact at once, and the other three fingers
+      took over a load of 8 N or more abruptly: the object then slipped back by more than 0.1
+      rad within 0.15 s in 7.9 % of such gaits, against 0.4–1.5 % below 8 N (measured over
+      the headline campaign's 2291 gaits).
     - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
       optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) or NaN (no plan), and the
       gaiting fingertip is back in contact with at least half of ``config.gait_normal_force``.
@@ -100,12 +109,14 @@ class GraspQualityAnalyzer(LeafSystem):
         - mode
         - quality
         - faults
+        - release
 
     Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
     ``p_TC`` (12) the tactile contact location per fingertip in its frame T; ``quality_rate``
     (1) the planner's optimal Q̇ of this tick. ``breaking_finger`` (1) I_b, −1 while all four
-    hold; ``mode`` (1) HOLD (0) or GAIT (1); ``quality`` (3) [Q_h, Q_o, Q]; ``faults`` (1) the
-    number of ticks skipped for non-finite inputs.
+    hold; ``mode`` (1) HOLD (0), GAIT (1) or RELEASE (2); ``quality`` (3) [Q_h, Q_o, Q];
+    ``faults`` (1) the number of ticks skipped for non-finite inputs; ``release`` (2) [finger,
+    fraction of its load it may still carry] during RELEASE, [−1, 0] otherwise.
     """
 
     def __init__(
@@ -145,12 +156,14 @@ class GraspQualityAnalyzer(LeafSystem):
         self._faults = self.DeclareDiscreteState([0.0])
         self._recent = self.DeclareDiscreteState(np.full(3, -1.0))
         """The fingers of the last three gaits, the latest first (−1: none yet)."""
+        self._release = self.DeclareDiscreteState(np.array(_NO_RELEASE))
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
 
         self.DeclareStateOutputPort("breaking_finger", self._breaking)
         self.DeclareStateOutputPort("mode", self._mode)
         self.DeclareStateOutputPort("quality", self._quality)
         self.DeclareStateOutputPort("faults", self._faults)
+        self.DeclareStateOutputPort("release", self._release)
 
     def _measure(self, context):
         return self._timer.measure(context) if self._timer else contextlib.nullcontext()
@@ -180,7 +193,9 @@ class GraspQualityAnalyzer(LeafSystem):
             hand.update(q)
             p_W, n_W = contact_points(hand, p_TC, in_contact)
             gaiting = mode == GAIT
-            if not gaiting:
+            if mode == RELEASE:
+                k = int(xd.get_vector(self._release).GetAtIndex(0))
+            elif not gaiting:
                 recent = xd.get_vector(self._recent).get_value()
                 k = quality.choose_breaking_finger(
                     q.reshape(N_FINGERS, N_JOINTS), self._q_min, self._q_max, p_W, cfg.w1, cfg.w2,
@@ -194,17 +209,26 @@ class GraspQualityAnalyzer(LeafSystem):
 
             t = context.get_time()
             dwell = t - t_mode
-            if not gaiting:
+            if mode == RELEASE:
+                share = 1.0 - dwell / cfg.release_time
+                if share <= _TIME_TOL:
+                    self._start_gait(discrete_state, k, t)
+                else:
+                    discrete_state.get_mutable_vector(self._release).SetFromVector([k, share])
+            elif not gaiting:
                 if (
                     self._gaits
                     and dwell >= cfg.min_hold_time - _TIME_TOL
                     and Q < cfg.quality_threshold
                     and ((in_contact > 0.5) & (f_n >= self._firm_contact_force)).all()
                 ):
-                    self._set_mode(discrete_state, GAIT, k, t)
-                    discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
                     discrete_state.get_mutable_vector(self._recent).SetFromVector(
                         np.concatenate(([k], recent[:-1])))
+                    if cfg.release_time > 0.0:
+                        self._set_mode(discrete_state, RELEASE, -1, t)
+                        discrete_state.get_mutable_vector(self._release).SetFromVector([k, 1.0])
+                    else:
+                        self._start_gait(discrete_state, k, t)
             else:
                 # Q̇ < δ must hold for a whole stop_window: a single tick's dip (the LP's
                 # vertex switching, a tactile blip) does not end a gait that still gains.
@@ -219,6 +243,11 @@ class GraspQualityAnalyzer(LeafSystem):
                 back = in_contact[k] > 0.5 and f_n[k] >= 0.5 * cfg.gait_normal_force
                 if dwell >= cfg.min_gait_time - _TIME_TOL and done and back:
                     self._set_mode(discrete_state, HOLD, -1, t)
+
+    def _start_gait(self, discrete_state, k: int, t: float) -> None:
+        self._set_mode(discrete_state, GAIT, k, t)
+        discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
+        discrete_state.get_mutable_vector(self._release).SetFromVector(_NO_RELEASE)
 
     def _set_mode(self, discrete_state, mode: int, breaking: int, t: float) -> None:
         discrete_state.get_mutable_vector(self._mode).SetAtIndex(0, float(mode))
