@@ -123,10 +123,10 @@ class ControllerConfig:
     release_time: float = 0.1
     """Extension of §3's gait start (s): for this long before the breaking finger lifts off, the
     other three take its load over, its normal force capped at a share falling linearly to 0
-    (GraspQualityAnalyzer, RELEASE); 0 is the paper's abrupt break. With 0.1 s, 94 % of the
+    (GraspQualityAnalyzer, RELEASE); 0 is the paper's abrupt break. With 0.1 s, 95 % of the
     gaits started with at most 2 N on their finger (4 % without), and the object slipped back
-    by more than 0.1 rad in the first 0.15 s of 1.4 % of the gaits, against 2.4 % (the first 71
-    headline trials, with ``turn_lead_time``)."""
+    by more than 0.1 rad in the first 0.15 s of 1.6 % of the gaits, against 2.2 % (the headline
+    campaign, with ``turn_lead_time``)."""
     max_normal_gap: float = 3.4
     """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
     a ``quality.normal_gap`` of at most this many radians may break contact; 0 is the paper's

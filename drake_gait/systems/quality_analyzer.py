@@ -76,7 +76,7 @@ class GraspQualityAnalyzer(LeafSystem):
       GAIT with the candidate. The paper breaks contact at once, and the other three fingers
       took over a load of 8 N or more abruptly: the object then slipped back by more than 0.1
       rad within 0.15 s in 7.9 % of such gaits, against 0.4–1.5 % below 8 N (measured over
-      the headline campaign's 2291 gaits).
+      the headline campaign's 2298 gaits).
     - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
       optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) or NaN (no plan), and the
       gaiting fingertip is back in contact with at least half of ``config.gait_normal_force``.
