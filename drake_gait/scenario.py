@@ -138,10 +138,10 @@ class ControllerConfig:
     angular velocity (``quality.turned_back`` about the four contacts' centroid); 0 is the
     paper's gradient. Q_o's optimum is the middle of the partners, who move on with the object,
     so under the paper's gradient every relocation ends where the grasp has already turned to:
-    the grasp creeps round with the object until the joints run out (README, "creep"). A
+    the grasp creeps round with the object until the joints run out (README, Status). A
     finger that lands behind the middle is carried forward past it during its hold. With 3.5 s
     (0.7 rad at 0.2 rad/s) a holding finger sat at a joint limit 3.4 % of the time instead of
-    11 %, and 20 % of the held trials ended more than 0.1 rad behind the command instead of 34 %
+    11 %, and 20 % of the held trials ended more than 0.1 rad off the command instead of 34 %
     (the first 66 headline trials; 0.4 and 1.0 rad held the paper's cylinder less long than
     0.7 — measured)."""
     gait_rest: int = 0
