@@ -98,17 +98,24 @@ def test_gait_metrics_come_from_the_logged_quality_rate():
     assert m["max_yaw_rad"] == pytest.approx(0.0)
 
 
+def _turning_object(x0):
+    """20 samples over 1.9 s of an object at (x0, 0, 0) turning about z at 0.5 rad/s: t, the
+    yaw ψ and the poses [x, y, z, qw, qx, qy, qz]."""
+    t = np.linspace(0.0, 1.9, 20)
+    psi = 0.5 * t
+    pose = np.zeros((20, 7))
+    pose[:, 0] = x0
+    pose[:, 3], pose[:, 6] = np.cos(psi / 2), np.sin(psi / 2)
+    return t, psi, pose
+
+
 def test_relocation_slides_are_fingertip_azimuths_in_the_object_frame():
     """The object turns at 0.5 rad/s about z from (0.1, 0, 0); fingertip 2 stands still in W
     through its first gait (slides back by the turn), then turns with the object through its
     second (slides 0); a gait still running at the end is not counted."""
     from drake_gait.metrics import relocation_slides
 
-    t = np.linspace(0.0, 1.9, 20)
-    psi = 0.5 * t
-    pose = np.zeros((20, 7))
-    pose[:, 0] = 0.1
-    pose[:, 3], pose[:, 6] = np.cos(psi / 2), np.sin(psi / 2)
+    _, psi, pose = _turning_object(0.1)
     b = np.full(20, -1)
     b[2:7], b[9:14], b[17:] = 2, 2, 1
 
@@ -131,10 +138,7 @@ def test_report_tables_the_relocation_slides_against_the_pace(hand):
     from drake_gait.bench import BENCH_POSTURE
     from drake_gait.report import paper_table
 
-    t = np.linspace(0.0, 1.9, 20)
-    psi = 0.5 * t
-    pose = np.zeros((20, 7))
-    pose[:, 3], pose[:, 6] = np.cos(psi / 2), np.sin(psi / 2)
+    t, psi, pose = _turning_object(0.0)
     b = np.full(20, -1)
     b[2:7], b[9:14] = 2, 0
     log = {"t": t, "object_pose": pose, "breaking_finger": b, "q": np.tile(BENCH_POSTURE, (20, 1))}

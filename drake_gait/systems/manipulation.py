@@ -215,7 +215,7 @@ class ManipulationController(LeafSystem):
                 integral.copy(),
                 last_normal.copy(),
                 True,
-                memory[_RELEASE_LOAD],
+                release_load,
             )
         I_b = int(round(breaking[0]))
         in_contact = contact_reading > 0.5
