@@ -87,6 +87,9 @@ def main(argv=None) -> int:
                     help="discard an earlier sweep of another spec in --out")
     sw.add_argument("--report-only", type=Path, default=None, metavar="DIR",
                     help="only redraw the report of the sweep in DIR from its results.csv")
+    sw.add_argument("--compare", type=Path, nargs=2, default=None, metavar=("A", "B"),
+                    help="compare sweep B with sweep A trial by trial (the same trials, e.g. "
+                         "two controllers): outcomes, trials gained and lost, a sign test")
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["bench"]:
         from drake_gait.bench import main as bench

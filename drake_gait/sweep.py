@@ -1076,15 +1076,100 @@ def report_only(out: Path) -> int:
     return EXIT_OK if s["met"] else EXIT_BELOW_TARGET
 
 
+def sign_test(gained: int, lost: int) -> float:
+    """The exact two-sided sign (McNemar) test's p-value for paired trials of which ``gained``
+    succeed only under B and ``lost`` only under A: the chance of a split at least this uneven
+    if each such trial were a fair coin."""
+    n, k = gained + lost, min(gained, lost)
+    return min(1.0, 2.0 * sum(math.comb(n, i) for i in range(k + 1)) / 2.0 ** n) if n else 1.0
+
+
+def _recorded_rows(path: Path) -> tuple[list[str], list[dict]]:
+    """The sampled parameters' columns and the complete rows of a results.csv (``path`` is the
+    file or its sweep directory)."""
+    path = path / "results.csv" if path.is_dir() else path
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            rows = [r for r in reader if None not in r and None not in r.values()]
+            header = reader.fieldnames or []
+    except (OSError, UnicodeDecodeError) as e:
+        raise SweepError(f"--compare {path}: cannot read it ({e})") from e
+    if not {"trial", "status", "success", "dropped"} <= set(header):
+        raise SweepError(f"--compare {path}: not a sweep's results.csv")
+    bookkeeping = {"trial", "status", "reason", "success", "exit_code", "wall_time_s", "run_dir"}
+    return [c for c in header if c not in bookkeeping and c not in METRIC_COLUMNS], rows
+
+
+OUTCOMES = ("success", "dropped", "short of a turn", "failed to run")
+
+
+def _outcome(row: dict) -> str:
+    """One of OUTCOMES for a results.csv row."""
+    if row["status"] != "ok":
+        return "failed to run"
+    if row["success"] == "True":
+        return "success"
+    return "dropped" if row["dropped"] == "True" else "short of a turn"
+
+
+def compare_sweeps(a: Path, b: Path) -> dict:
+    """B's outcomes against A's on the trials both have recorded. The two sweeps may differ in
+    their overrides (the controller under test) but must have sampled the same trials: a
+    parameter both record that differs on a shared trial is a SweepError."""
+    (params_a, rows_a), (params_b, rows_b) = _recorded_rows(a), _recorded_rows(b)
+    by_id = {r["trial"]: r for r in rows_a}
+    shared = [n for n in params_a if n in params_b]
+    pairs = sorted(((by_id[r["trial"]], r) for r in rows_b if r["trial"] in by_id),
+                   key=lambda p: p[0]["trial"])
+    for ra, rb in pairs:
+        differ = [n for n in shared if ra[n] != rb[n]]
+        if differ:
+            raise SweepError(f"--compare: trial {ra['trial']} is not the same trial in {a} and "
+                             f"{b} ({differ[0]}: {ra[differ[0]]} against {rb[differ[0]]})")
+
+    counts = {side: {k: sum(_outcome(p[i]) == k for p in pairs) for k in OUTCOMES}
+              for i, side in enumerate("ab")}
+    gained = [rb for ra, rb in pairs if _outcome(rb) == "success" != _outcome(ra)]
+    lost = [rb for ra, rb in pairs if _outcome(ra) == "success" != _outcome(rb)]
+    return {"a": a, "b": b, "trials": len(pairs), "counts": counts, "gained": gained,
+            "lost": lost, "p": sign_test(len(gained), len(lost))}
+
+
+def format_comparison(c: dict) -> str:
+    """The paired comparison as a short markdown table and the trials that changed."""
+    lines = [f"Paired comparison over the {c['trials']} trials both sweeps recorded", "",
+             f"| outcome | A: {c['a']} | B: {c['b']} |", "|---|---|---|"]
+    lines += [f"| {k} | {c['counts']['a'][k]} | {c['counts']['b'][k]} |" for k in OUTCOMES]
+    lines.append("")
+    for word, rows in (("gained", c["gained"]), ("lost", c["lost"])):
+        lines.append(f"B {word} {len(rows)}" + (": " if rows else "") + ", ".join(
+            r["trial"] + ("" if word == "gained" else f" ({r['reason']})") for r in rows))
+    lines.append(f"sign test on the {len(c['gained']) + len(c['lost'])} trials that changed: "
+                 f"p = {c['p']:.2f} (two-sided; the chance of a split this uneven were "
+                 "either outcome a coin toss)")
+    return "\n".join(lines) + "\n"
+
+
+def compare(a: Path, b: Path) -> int:
+    """``--compare A B``: prints B's outcomes against A's on the same trials."""
+    try:
+        sys.stdout.write(format_comparison(compare_sweeps(a, b)))
+    except SweepError as e:
+        return _bad(str(e))
+    return EXIT_OK
+
+
 def main(args) -> int:
     """``drake-gait sweep``: 0 the sweep finished and met its target, 1 below it, 2 bad input,
     130 interrupted (the rows so far kept in results.csv; the same command resumes)."""
-    if args.report_only is not None:
-        if args.spec is not None:
-            return _bad("--report-only DIR takes no SPEC")
-        return report_only(args.report_only)
+    if args.report_only is not None or args.compare is not None:
+        if args.spec is not None or (args.report_only is not None and args.compare is not None):
+            return _bad("--report-only DIR and --compare A B take no SPEC, nor each other")
+        return (report_only(args.report_only) if args.report_only is not None
+                else compare(*args.compare))
     if args.spec is None or args.out is None:
-        return _bad("sweep: needs SPEC and --out DIR (or --report-only DIR)")
+        return _bad("sweep: needs SPEC and --out DIR (or --report-only DIR, or --compare A B)")
     if args.workers < 1:
         return _bad(f"--workers: must be >= 1, got {args.workers}")
     try:

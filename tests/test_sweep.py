@@ -19,6 +19,7 @@ from drake_gait.sweep import (
     make_trials,
     prepare_dir,
     run_trial,
+    sign_test,
 )
 
 SWEEPS = PACKAGE_DIR.parent / "sim" / "sweeps"
@@ -328,3 +329,41 @@ def test_a_trial_that_times_out_is_recorded_as_failed(tmp_path):
         assert row["reason"] == "timed out after 0.5 s"
     report = (out / "report.md").read_text()
     assert "Success rate 0.0 %" in report and "timed out after 0.5 s" in report
+
+
+def test_sign_test_against_hand_worked_binomials():
+    assert sign_test(6, 2) == pytest.approx(2 * (1 + 8 + 28) / 2**8)
+    assert sign_test(0, 5) == pytest.approx(2 / 2**5)
+    assert sign_test(3, 3) == 1.0 and sign_test(0, 0) == 1.0
+
+
+def _write_rows(path, rows):
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, capsys):
+    held = {"status": "ok", "reason": "", "success": "True", "dropped": "False"}
+    a = sorted(({**r, **held} for r in _rows(smoke[0])), key=lambda r: r["trial"])
+    b = [dict(r) for r in a[:2]]  # B has recorded two of A's three trials
+    b[0].update(success="False", dropped="True", reason="dropped at 1.00 s (height)")
+    b[1].update(success="False", reason="rotation 0.20 rad < 0.30 rad")
+    path_a, path_b = _write_rows(tmp_path / "a.csv", a), _write_rows(tmp_path / "b.csv", b)
+    assert main(["sweep", "--compare", str(path_a), str(path_b)]) == 0
+    out = capsys.readouterr().out
+    assert "over the 2 trials" in out
+    assert "| success | 2 | 0 |" in out and "| dropped | 0 | 1 |" in out
+    assert "| short of a turn | 0 | 1 |" in out
+    assert "B gained 0\nB lost 2: 0000 (dropped at 1.00 s (height)), 0001 (rotation" in out
+    assert "p = 0.50" in out
+    # The same trial ids with other sampled values are other trials: refused.
+    b[1]["mass_error"] = str(float(b[1]["mass_error"]) + 0.1)
+    _write_rows(path_b, b)
+    assert main(["sweep", "--compare", str(path_a), str(path_b)]) == 2
+    assert "trial 0001 is not the same trial" in capsys.readouterr().err
+    (tmp_path / "other.csv").write_text("x,y\n1,2\n")
+    assert main(["sweep", "--compare", str(path_a), str(tmp_path / "other.csv")]) == 2
+    assert "not a sweep's results.csv" in capsys.readouterr().err
