@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from drake_gait.hand import N_JOINTS
 from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 DROP_HEIGHT = 0.02
@@ -90,6 +91,30 @@ def finished_gait_windows(breaking_finger: np.ndarray) -> list[tuple[int, int, i
 def gait_count(breaking_finger: np.ndarray) -> int:
     """Finished finger relocations: each time a gaiting finger hands back (to −1 or another)."""
     return len(finished_gait_windows(breaking_finger))
+
+
+LIMIT_TOL = np.radians(3.0)
+"""A joint this close to a limit (rad) is at it, for longest_limit_hold."""
+
+
+def longest_limit_hold(t: np.ndarray, q: np.ndarray, breaking_finger: np.ndarray, q_min,
+                       q_max) -> tuple[float, int, float, float] | None:
+    """The longest stretch in which a finger that is not gaiting has a joint within LIMIT_TOL
+    of a limit: (seconds, finger, first time, last time), or None when no finger ever is. Such a
+    finger cannot follow the object, and while it is passed over (or cannot lift off) the
+    rotation stalls: the mark of most held runs that fall short (README)."""
+    q = np.asarray(q, dtype=float)
+    near = ((q - q_min < LIMIT_TOL) | (q_max - q < LIMIT_TOL)).reshape(len(q), -1, N_JOINTS)
+    near = near.any(axis=2)  # (samples, fingers)
+    n = near.shape[1]
+    holding = np.asarray(breaking_finger)[:, None] != np.arange(n)
+    best = None
+    for k in range(n):
+        # gait_windows finds the stretches of one non-negative value: here finger k held at a limit.
+        for start, end, _ in gait_windows(np.where(near[:, k] & holding[:, k], k, -1)):
+            if best is None or t[end] - t[start] > best[0]:
+                best = (float(t[end] - t[start]), k, float(t[start]), float(t[end]))
+    return best
 
 
 def relocation_slides(q: np.ndarray, pose: np.ndarray, breaking_finger: np.ndarray,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_gait.hand import N_FINGERS, HandModel
-from drake_gait.metrics import relocation_slides
+from drake_gait.metrics import LIMIT_TOL, longest_limit_hold, relocation_slides
 from drake_gait.plots import plot_disturbance, plot_run
 from drake_gait.scenario import load_scenario
 
@@ -36,7 +36,20 @@ def paper_table(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, st
          _fmt(metrics.get("gait_quality_rate_positive"), " % of gait samples > 0", 100, 0)),
         ("controller time per step", "< 1 ms average", _fmt(tick, " ms median")),
         *_slide_rows(metrics, log, hand),
+        _limit_row(log, hand),
     ]
+
+
+def _limit_row(log: dict, hand: HandModel) -> tuple[str, str, str]:
+    """The longest a holding finger sat at a joint limit (the paper reports none: its gaits
+    relieve a finger before its joints run out)."""
+    hold = longest_limit_hold(log["t"], log["q"], log["breaking_finger"], hand.q_min,
+                              hand.q_max)
+    name = f"longest hold within {np.degrees(LIMIT_TOL):.0f}° of a joint limit"
+    if hold is None:
+        return name, "—", "none"
+    seconds, finger, start, end = hold
+    return name, "—", f"finger {finger}, {seconds:.1f} s ({start:.1f}–{end:.1f} s)"
 
 
 def _slide_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, str, str]]:

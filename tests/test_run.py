@@ -149,6 +149,34 @@ def test_report_tables_the_relocation_slides_against_the_pace(hand):
     assert rows["slide that keeps the grasp in place"] == f"{np.degrees(4 * 0.95 / 2):.0f}° back"
 
 
+def test_longest_limit_hold_is_the_longest_stretch_a_holding_finger_sits_at_a_limit(hand):
+    """Finger 1's J3 within 3° of its upper limit over samples 3-12 (0.9 s) but gaiting over
+    6-7, finger 3's J1 at its lower limit over 10-18 (0.8 s): the longest is finger 3's; 4°
+    from a limit is not at it; the report tables it (from a log without gaits)."""
+    from drake_gait.bench import BENCH_POSTURE
+    from drake_gait.metrics import longest_limit_hold
+    from drake_gait.report import paper_table
+
+    t = np.arange(20) * 0.1
+    q = np.tile(BENCH_POSTURE, (20, 1))
+    q[3:13, 5] = hand.q_max[5] - np.radians(2.0)
+    q[10:19, 9] = hand.q_min[9] + np.radians(2.9)
+    q[0:20, 0] = hand.q_min[0] + np.radians(4.0)
+    b = np.full(20, -1)
+    b[6:8] = 1
+    assert longest_limit_hold(t, q, b, hand.q_min, hand.q_max) == pytest.approx((0.8, 3, 1.0, 1.8))
+    b[10:19] = 3  # gaiting there: then finger 1's 0.4 s (samples 8-12) is the longest
+    assert longest_limit_hold(t, q, b, hand.q_min, hand.q_max) == pytest.approx((0.4, 1, 0.8, 1.2))
+    assert longest_limit_hold(t, np.tile(BENCH_POSTURE, (20, 1)), b, hand.q_min, hand.q_max) \
+        is None
+    metrics = {"max_position_error_m": 0.0, "max_orientation_error_rad": 0.0, "dropped": False,
+               "rotation_rad": None, "gait_count": 0}
+    log = {"t": t, "q": q, "breaking_finger": np.full(20, -1)}
+    rows = {name: value for name, _, value in paper_table(metrics, log, hand)}
+    # With no gait at all, finger 1's whole stretch.
+    assert rows["longest hold within 3° of a joint limit"] == "finger 1, 0.9 s (0.3–1.2 s)"
+
+
 def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_run):
     out, _ = short_run
     assert main(["report", str(out)]) == 0
