@@ -608,9 +608,13 @@ def _last_message(lines: list[str]) -> str:
 # results.csv and the sweep directory.
 
 
+# results.csv's columns: these, the spec's parameters, METRIC_COLUMNS, then these.
+LEADING_COLUMNS = ("trial", "status", "reason", "success")
+TRAILING_COLUMNS = ("exit_code", "wall_time_s", "run_dir")
+
+
 def columns(spec: SweepSpec) -> list[str]:
-    return ["trial", "status", "reason", "success", *spec.parameters, *METRIC_COLUMNS,
-            "exit_code", "wall_time_s", "run_dir"]
+    return [*LEADING_COLUMNS, *spec.parameters, *METRIC_COLUMNS, *TRAILING_COLUMNS]
 
 
 def make_row(spec: SweepSpec, trial: Trial, outcome: dict) -> dict:
@@ -642,15 +646,21 @@ def read_results(path: Path, header: list[str], ids: set[str]) -> tuple[list[dic
         if list(reader.fieldnames) != header:
             raise SweepError(f"{path}: its columns are not this spec's; pass --force to start "
                              "the sweep afresh")
-        rows, seen, extra = [], set(), False
-        for row in reader:
-            complete = None not in row and None not in row.values()
-            if complete and row["trial"] in ids and row["trial"] not in seen \
-                    and row["status"] in ("ok", "failed"):
-                rows.append(row)
-                seen.add(row["trial"])
-            else:
-                extra = True
+        return _recorded(reader, ids)
+
+
+def _recorded(reader: csv.DictReader, ids: set[str] | None) -> tuple[list[dict], bool]:
+    """The rows of a results.csv that are complete, recorded as ok or failed, the first of
+    their trial and of a trial in ``ids`` (any, when None); and whether any other was there."""
+    rows, seen, extra = [], set(), False
+    for row in reader:
+        complete = None not in row and None not in row.values()
+        if complete and (ids is None or row["trial"] in ids) and row["trial"] not in seen \
+                and row["status"] in ("ok", "failed"):
+            rows.append(row)
+            seen.add(row["trial"])
+        else:
+            extra = True
     return rows, extra
 
 
@@ -1091,14 +1101,14 @@ def _recorded_rows(path: Path) -> tuple[list[str], list[dict]]:
     try:
         with open(path, newline="", encoding="utf-8") as f:
             reader = csv.DictReader(f)
-            rows = [r for r in reader if None not in r and None not in r.values()]
             header = reader.fieldnames or []
+            if not {*LEADING_COLUMNS, "dropped"} <= set(header):
+                raise SweepError(f"--compare {path}: not a sweep's results.csv")
+            rows, _ = _recorded(reader, None)
     except (OSError, UnicodeDecodeError) as e:
         raise SweepError(f"--compare {path}: cannot read it ({e})") from e
-    if not {"trial", "status", "success", "dropped"} <= set(header):
-        raise SweepError(f"--compare {path}: not a sweep's results.csv")
-    bookkeeping = {"trial", "status", "reason", "success", "exit_code", "wall_time_s", "run_dir"}
-    return [c for c in header if c not in bookkeeping and c not in METRIC_COLUMNS], rows
+    fixed = {*LEADING_COLUMNS, *METRIC_COLUMNS, *TRAILING_COLUMNS}
+    return [c for c in header if c not in fixed], rows
 
 
 OUTCOMES = ("success", "dropped", "short of a turn", "failed to run")

@@ -20,6 +20,7 @@ from drake_gait.sweep import (
     prepare_dir,
     run_trial,
     sign_test,
+    write_results,
 )
 
 SWEEPS = PACKAGE_DIR.parent / "sim" / "sweeps"
@@ -337,21 +338,15 @@ def test_sign_test_against_hand_worked_binomials():
     assert sign_test(3, 3) == 1.0 and sign_test(0, 0) == 1.0
 
 
-def _write_rows(path, rows):
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
-
-
 def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, capsys):
     held = {"status": "ok", "reason": "", "success": "True", "dropped": "False"}
     a = sorted(({**r, **held} for r in _rows(smoke[0])), key=lambda r: r["trial"])
     b = [dict(r) for r in a[:2]]  # B has recorded two of A's three trials
     b[0].update(success="False", dropped="True", reason="dropped at 1.00 s (height)")
     b[1].update(success="False", reason="rotation 0.20 rad < 0.30 rad")
-    path_a, path_b = _write_rows(tmp_path / "a.csv", a), _write_rows(tmp_path / "b.csv", b)
+    path_a, path_b = tmp_path / "a.csv", tmp_path / "b.csv"
+    write_results(path_a, list(a[0]), a)
+    write_results(path_b, list(b[0]), b)
     assert main(["sweep", "--compare", str(path_a), str(path_b)]) == 0
     out = capsys.readouterr().out
     assert "over the 2 trials" in out
@@ -361,7 +356,7 @@ def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, c
     assert "p = 0.50" in out
     # The same trial ids with other sampled values are other trials: refused.
     b[1]["mass_error"] = str(float(b[1]["mass_error"]) + 0.1)
-    _write_rows(path_b, b)
+    write_results(path_b, list(b[0]), b)
     assert main(["sweep", "--compare", str(path_a), str(path_b)]) == 2
     assert "trial 0001 is not the same trial" in capsys.readouterr().err
     (tmp_path / "other.csv").write_text("x,y\n1,2\n")
