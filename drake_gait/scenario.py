@@ -162,12 +162,21 @@ class ControllerConfig:
     """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
 
     # Manipulation controller: impedance (11) and the force QP (12).
-    K: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 10.0, 10.0, 2.5])
-    B: list[float] = dc.field(default_factory=lambda: [5.0, 5.0, 5.0, 0.1, 0.1, 0.025])
+    K: list[float] = dc.field(default_factory=lambda: [200.0, 200.0, 200.0, 10.0, 10.0, 2.5])
+    """K^d of (11). §6.2 has 50 N/m on the force rows (the torque rows are the paper's). At 50
+    the gaits and pushes moved the object 2–5 cm off its desired position (the headline
+    campaign's median trial: 22 mm at most) and most drops began from such an off-centre
+    grasp. At 200 the same campaign succeeded in 96 of its 100 trials against 81 and
+    dropped 2 against 10, and the paper's cylinder tracked the yaw command within 0.02 rad for
+    60 s and was held all 66 s (dropped at 47.9 s at 50) — measured."""
+    B: list[float] = dc.field(default_factory=lambda: [10.0, 10.0, 10.0, 0.1, 0.1, 0.025])
+    """B^d of (11): §6.2's 5 on the force rows doubled with K^d's fourfold, which keeps the
+    paper's damping ratio (B / (2 sqrt(K M^d)) = 0.5 for its 0.5 kg objects)."""
     I: list[float] = dc.field(  # noqa: E741 (the paper's I^d)
         default_factory=lambda: [150.0, 150.0, 150.0, 1.0, 1.0, 0.25])
-    """I^d of (11). §6.2 has 50 on the force rows; with 50 this hand's lift still lagged 1.3 mm
-    3 s after it ended (cylinder, no gaits, measured), with 150 it is within 0.6 mm."""
+    """I^d of (11). §6.2 has 50 on the force rows; with 50 (and §6.2's K^d) this hand's lift still
+    lagged 1.3 mm 3 s after it ended (cylinder, no gaits, measured), with 150 it is within 0.6
+    mm (and with K^d 200 within 1 mm of a 25 % mass error: tests/test_closed_loop.py)."""
     integral_limit: list[float] = dc.field(
         default_factory=lambda: [5.0, 5.0, 5.0, 0.05, 0.05, 0.05])
     """Anti-windup: |I^d ∫e| is clamped per component (N, N·m)."""

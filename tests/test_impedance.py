@@ -167,12 +167,14 @@ def test_gains_from_config():
     np.testing.assert_array_equal(gains.B, config.B)
     np.testing.assert_array_equal(gains.I, config.I)
     np.testing.assert_array_equal(gains.integral_limit, config.integral_limit)
-    # The scenario's K^d and B^d are the paper's §6.2 gains; its I^d departs on the force rows
-    # (documented in ControllerConfig.I) and keeps §6.2's torque rows.
-    defaults = ImpedanceGains.from_config(ControllerConfig())
-    for name in ("K", "B"):
-        np.testing.assert_array_equal(getattr(defaults, name), getattr(ImpedanceGains(), name))
-    np.testing.assert_array_equal(defaults.I[3:], ImpedanceGains().I[3:])
+    # The scenario's gains depart from §6.2 on the force rows only (documented in
+    # ControllerConfig.K, B, I): its torque rows are the paper's, and its B^d keeps the paper's
+    # damping ratio B / (2 sqrt(K M^d)) for a 0.5 kg object.
+    defaults, paper = ImpedanceGains.from_config(ControllerConfig()), ImpedanceGains()
+    for name in ("K", "B", "I"):
+        np.testing.assert_array_equal(getattr(defaults, name)[3:], getattr(paper, name)[3:])
+    np.testing.assert_allclose(defaults.B[:3] / np.sqrt(defaults.K[:3] * MASS),
+                               paper.B[:3] / np.sqrt(paper.K[:3] * MASS))
 
 
 def test_velocity_error_is_translational_first():

@@ -1,0 +1,118 @@
+"""Short closed-loop runs of the whole diagram (DESIGN §1), each judged from its logged
+simulation: the manipulation controller's integral term and push recovery (without gaits), and
+one finger gait from its start to the finger re-joining the grasp."""
+
+import numpy as np
+import pytest
+
+from drake_gait import PACKAGE_DIR
+from drake_gait.hand import HandModel
+from drake_gait.metrics import finished_gait_windows, position_error, relocation_slides
+from drake_gait.run import run_scenario
+from drake_gait.scenario import ControllerConfig, load_scenario
+
+SCENARIOS = PACKAGE_DIR.parent / "sim" / "scenarios"
+CONFIG = ControllerConfig()
+
+
+def _run(tmp_path, scenario, overrides):
+    scenario = load_scenario(SCENARIOS / scenario, overrides)
+    metrics, code = run_scenario(scenario, tmp_path, record=False, progress=None)
+    assert code == 0 and not metrics["dropped"]
+    return dict(np.load(tmp_path / "log.npz"))
+
+
+def _height_error(log, t0):
+    """|z − z_des| (m) over the samples from t0 on."""
+    late = log["t"] >= t0
+    return np.abs(log["object_pose"][late, 2] - log["object_pose_desired"][late, 2])
+
+
+# 25 % heavier than the controller believes (the paper's Fig. 9), held without gaits for 3 s
+# after the 1 s lift.
+HEAVY = ["controller.gaits=false", "object.mass=0.625", "controller.object_mass=0.5",
+         "task.duration=4.0"]
+
+
+def test_integral_term_removes_the_height_error_of_a_mass_error_within_3_s(tmp_path):
+    """The steady-state height error that the wrong weight feed-forward leaves (0.123 kg·g over
+    K^d, 6 mm) is removed by the integral term of (11) within 3 s of the lift; without the
+    integral term it stays."""
+    with_integral = _run(tmp_path / "I", "cylinder.yaml", HEAVY)
+    assert _height_error(with_integral, 3.9).max() < 1e-3
+    without = _run(tmp_path / "no_I", "cylinder.yaml",
+                   [*HEAVY, f"controller.I=[0, 0, 0, {', '.join(map(str, CONFIG.I[3:]))}]"])
+    assert _height_error(without, 3.9).min() > 3e-3
+
+
+def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
+    """A 2 N horizontal push on the held object for 5 s moves it off its desired position,
+    the integral term of (11) takes the push over (within 2 mm before the push ends), and once
+    that integral has unwound, 2.8 s after the push, the object is back within 2 mm. No gaits
+    and no turn: this is the position loop alone."""
+    log = _run(tmp_path, "cylinder.yaml", [
+        "controller.gaits=false", "task.yaw_rate=0", "task.duration=9.2",
+        "disturbance=[{start: 1.2, end: 6.2, force: [2.0, 0.0, 0.0]}]"])
+    error = position_error(log["object_pose"], log["object_pose_desired"])
+    t = log["t"]
+    assert error[(t >= 1.2) & (t < 6.2)].max() > 4e-3  # the push did move it
+    assert error[(t >= 5.7) & (t < 6.2)].max() < 2e-3
+    assert error[(t >= 6.2) & (t < 7.0)].max() > 4e-3  # and so did its end
+    assert error[t >= 9.0].max() < 2e-3
+
+
+@pytest.fixture(scope="module")
+def gait_run(tmp_path_factory):
+    """The paper's cylinder with gaits, long enough for the first relocation to finish."""
+    return _run(tmp_path_factory.mktemp("gait"), "cylinder.yaml", ["task.duration=3.5"])
+
+
+def test_a_gait_starts_when_the_grasp_quality_falls(gait_run):
+    """The first gait starts once the hand has turned the object far enough that its joints
+    leave mid-range and Q falls below δ_Q (§3), not during the lift."""
+    log = gait_run
+    windows = finished_gait_windows(log["breaking_finger"])
+    assert windows, "no relocation finished in 3.5 s"
+    start = windows[0][0]
+    Q_h, Q = log["quality"][:, 0], log["quality"][:, 2]
+    assert log["t"][start] > 1.0
+    assert Q[start - 1] < CONFIG.quality_threshold
+    lifted = np.searchsorted(log["t"], 1.0)
+    assert Q_h[start] < Q_h[lifted]  # the joints moved towards their limits
+
+
+def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run):
+    """Through the gait the free fingertip keeps a light normal force (f_des of (9)), the other
+    three keep theirs, the LP's Q̇ is positive, and the fingertip slides back, against the
+    turn, relative to the object."""
+    log = gait_run
+    start, end, k = finished_gait_windows(log["breaking_finger"])[0]
+    f = log["normal_force"][start : end + 1]
+    others = [i for i in range(4) if i != k]
+    assert np.median(f[:, k]) < 2 * CONFIG.gait_normal_force
+    assert np.mean(f[:, k] > 0.0) > 0.9  # on the surface, not lifted off it
+    assert f[:, others].min() > 0.5
+    # Q̇ > 0 but in the last stop_window, where Q̇ < δ is what ends the gait.
+    t = log["t"][start : end + 1]
+    rate = log["quality_rate"][start : end + 1][t < t[-1] - CONFIG.stop_window]
+    assert np.mean(rate > 0.0) > 0.95
+    hand = HandModel()
+
+    def fingertip_positions(q):
+        hand.update(q)
+        return hand.fingertip_positions()
+
+    slide = relocation_slides(log["q"], log["object_pose"], log["breaking_finger"],
+                              fingertip_positions)[0]
+    assert slide < -np.radians(10.0)
+
+
+def test_the_finger_rejoins_the_grasp_after_its_gait(gait_run):
+    """After the gait ends all four hold again: the relocated finger takes load within 0.1 s,
+    and the object was never dropped."""
+    log = gait_run
+    _, end, k = finished_gait_windows(log["breaking_finger"])[0]
+    t = log["t"]
+    after = (t > t[end]) & (t <= t[end] + 0.1)
+    assert (log["breaking_finger"][after] == -1).all()
+    assert log["normal_force"][after, k].max() > 1.0
