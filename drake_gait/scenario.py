@@ -165,7 +165,7 @@ class ControllerConfig:
     K: list[float] = dc.field(default_factory=lambda: [200.0, 200.0, 200.0, 10.0, 10.0, 2.5])
     """K^d of (11). §6.2 has 50 N/m on the force rows (the torque rows are the paper's). At 50
     the gaits and pushes moved the object 2–5 cm off its desired position (the headline
-    campaign's median trial: 22 mm at most) and most drops began from such an off-centre
+    campaign's median held trial: 24 mm at most) and most drops began from such an off-centre
     grasp. At 200 the same campaign succeeded in 96 of its 100 trials against 81 and
     dropped 2 against 10, and the paper's cylinder tracked the yaw command within 0.02 rad for
     60 s and was held all 66 s (dropped at 47.9 s at 50) — measured."""
