@@ -1146,6 +1146,12 @@ def compare_sweeps(a: Path, b: Path) -> dict:
             "lost": lost, "p": sign_test(len(gained), len(lost))}
 
 
+def format_p(p: float) -> str:
+    """A p-value to two decimals, or to two significant digits below 0.01 (where two decimals
+    would print a clear result as 0.00)."""
+    return f"{p:.2f}" if p >= 0.01 else f"{p:.1e}"
+
+
 def format_comparison(c: dict) -> str:
     """The paired comparison as a short markdown table and the trials that changed."""
     lines = [f"Paired comparison over the {c['trials']} trials both sweeps recorded", "",
@@ -1156,7 +1162,7 @@ def format_comparison(c: dict) -> str:
         lines.append(f"B {word} {len(rows)}" + (": " if rows else "") + ", ".join(
             r["trial"] + ("" if word == "gained" else f" ({r['reason']})") for r in rows))
     lines.append(f"sign test on the {len(c['gained']) + len(c['lost'])} trials that changed: "
-                 f"p = {c['p']:.2f} (two-sided; the chance of a split this uneven were "
+                 f"p = {format_p(c['p'])} (two-sided; the chance of a split this uneven were "
                  "either outcome a coin toss)")
     return "\n".join(lines) + "\n"
 

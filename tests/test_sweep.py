@@ -15,6 +15,7 @@ from drake_gait.sweep import (
     SweepError,
     classify,
     columns,
+    format_p,
     load_spec,
     make_trials,
     prepare_dir,
@@ -336,6 +337,8 @@ def test_sign_test_against_hand_worked_binomials():
     assert sign_test(6, 2) == pytest.approx(2 * (1 + 8 + 28) / 2**8)
     assert sign_test(0, 5) == pytest.approx(2 / 2**5)
     assert sign_test(3, 3) == 1.0 and sign_test(0, 0) == 1.0
+    # The headline campaign's 17 gained against 2 lost: 2 (1 + 19 + 171) / 2^19.
+    assert format_p(sign_test(17, 2)) == "7.3e-04" and format_p(0.5) == "0.50"
 
 
 def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, capsys):
