@@ -94,8 +94,14 @@ class ControllerConfig:
     seconds")."""
     quality_rate_stop: float = 1e-5
     """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
-    stop_window: float = 0.1
-    """How long (s) Q̇ < δ must hold before a gait ends (hysteresis)."""
+    stop_window: float = 0.02
+    """How long (s) Q̇ < δ must hold before a gait ends: hysteresis against the LP's dips of a
+    tick or two. Each of its samples is a gait sample with Q̇ ≤ 0, which the paper's Fig. 8
+    (Q̇ > 0 through a relocation) counts against. At 0.1 s, 84–94 % of the eval's gait
+    samples had Q̇ > 0, nearly all the others inside the window, and dips of 0.02 s or more
+    mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median
+    trial had 98 % (97 of its 100 trials at least 95 %) and it succeeded in 98 trials
+    against 96 (2 gained, none lost) — measured."""
     qdot_max: float = 1.0
     """(8b): |q̇| ≤ qdot_max (rad/s)."""
     sigma: float = 0.003

@@ -92,10 +92,7 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     assert np.median(f[:, k]) < 2 * CONFIG.gait_normal_force
     assert np.mean(f[:, k] > 0.0) > 0.9  # on the surface, not lifted off it
     assert f[:, others].min() > 0.5
-    # Q̇ > 0 but in the last stop_window, where Q̇ < δ is what ends the gait.
-    t = log["t"][start : end + 1]
-    rate = log["quality_rate"][start : end + 1][t < t[-1] - CONFIG.stop_window]
-    assert np.mean(rate > 0.0) > 0.95
+    assert np.mean(log["quality_rate"][start : end + 1] > 0.0) > 0.95  # the paper's Fig. 8
     hand = HandModel()
 
     def fingertip_positions(q):

@@ -124,6 +124,22 @@ def test_headline_spec_is_the_campaign():
         assert w.end - w.start == pytest.approx(5.0)
 
 
+
+def test_cylinder_noise_spec_is_the_acceptance_cylinder_under_noise():
+    """The acceptance run's cylinder task (its duration, two full turns), only the tracker's
+    noise and its seed added."""
+    spec = load_spec(SWEEPS / "cylinder_noise.yaml")
+    assert spec.base.resolve() == CYLINDER.resolve()
+    assert list(spec.parameters) == ["seed"] and spec.success_rotation == pytest.approx(4 * math.pi)
+    base = load_scenario(CYLINDER)
+    seeds = set()
+    for trial in make_trials(spec):
+        s = load_scenario(spec.base, trial.overrides)
+        assert s.task == base.task and s.object == base.object and s.controller == base.controller
+        assert s.sensors.tracker_position_noise == 0.001 and s.sensors.tracker_angle_noise == 0.01
+        seeds.add(s.seed)
+    assert len(seeds) == spec.trials
+
 # --- sampling -------------------------------------------------------------------------------
 
 

@@ -5,8 +5,8 @@
 #
 # 36 s: the yaw turns at 0.2 rad/s from t = 0, so one turn (2π rad) is due at 31.4 s; the lift
 # takes the first 1 s and the rest is margin for the object lagging its command. A trial runs
-# ~1.5 min of wall time on one core; 100 trials on 2 workers take ~85 min, now that 98 of them
-# hold the whole 36 s (98 min measured while an eval shared the cores for 45 of them).
+# ~1.5 min of wall time on one core; 100 trials on 2 workers take ~80 min, now that 99 of them
+# hold the whole 36 s (77 min measured).
 base: ../scenarios/cylinder.yaml
 trials: 100
 seed: 20260801
