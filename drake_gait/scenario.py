@@ -97,7 +97,7 @@ class ControllerConfig:
     stop_window: float = 0.02
     """How long (s) Q̇ < δ must hold before a gait ends: hysteresis against the LP's dips of a
     tick or two. Each of its samples is a gait sample with Q̇ ≤ 0, which the paper's Fig. 8
-    (Q̇ > 0 through a relocation) counts against. At 0.1 s, 84–94 % of the eval's gait
+    (Q̇ > 0 through a relocation) counts against. At 0.1 s, 82–94 % of the eval's gait
     samples had Q̇ > 0, nearly all the others inside the window, and dips of 0.02 s or more
     mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median
     trial had 98 % (97 of its 100 trials at least 95 %) and it succeeded in 98 trials
