@@ -174,7 +174,8 @@ class ControllerConfig:
     campaign's median held trial: 24 mm at most) and most drops began from such an off-centre
     grasp. At 200 the same campaign succeeded in 96 of its 100 trials against 81 and
     dropped 2 against 10, and the paper's cylinder tracked the yaw command within 0.02 rad for
-    60 s and was held all 66 s (dropped at 47.9 s at 50) — measured."""
+    60 s and was held all 66 s (dropped at 47.9 s at 50) — measured, both with the 0.1 s
+    ``stop_window`` of the time."""
     B: list[float] = dc.field(default_factory=lambda: [10.0, 10.0, 10.0, 0.1, 0.1, 0.025])
     """B^d of (11): §6.2's 5 on the force rows doubled with K^d's fourfold, which keeps the
     paper's damping ratio (B / (2 sqrt(K M^d)) = 0.5 for its 0.5 kg objects)."""

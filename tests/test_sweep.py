@@ -124,7 +124,6 @@ def test_headline_spec_is_the_campaign():
         assert w.end - w.start == pytest.approx(5.0)
 
 
-
 def test_cylinder_noise_spec_is_the_acceptance_cylinder_under_noise():
     """The acceptance run's cylinder task (its duration, two full turns), only the tracker's
     noise and its seed added."""
@@ -139,6 +138,7 @@ def test_cylinder_noise_spec_is_the_acceptance_cylinder_under_noise():
         assert s.sensors.tracker_position_noise == 0.001 and s.sensors.tracker_angle_noise == 0.01
         seeds.add(s.seed)
     assert len(seeds) == spec.trials
+
 
 # --- sampling -------------------------------------------------------------------------------
 
