@@ -111,6 +111,11 @@ class HandModel:
         """p_WT of the four fingertip-sphere centres, shape (4, 3)."""
         return self.fingertip_frames()[0].copy()
 
+    def fingertip_positions_at(self, q: np.ndarray) -> np.ndarray:
+        """fingertip_positions() with the joints at q (a logged sample, say)."""
+        self.update(q)
+        return self.fingertip_positions()
+
     def surface_points(self, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For the four fingertip spheres, the point p_WC in the direction of each p_TC (a point
         in that fingertip's frame, any length; ~0 means +x of the frame) and the sphere's

@@ -139,6 +139,27 @@ def relocation_slides(q: np.ndarray, pose: np.ndarray, breaking_finger: np.ndarr
     return np.array(slides)
 
 
+def fingertip_placement(q: np.ndarray, pose: np.ndarray, fingertip_positions,
+                        home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the four fingertips hold the object, at every sample, in the hand's frame W:
+    (azimuth, height), each (N, 4).
+
+    azimuth: each fingertip centre's azimuth about the vertical through the object's origin,
+    less that of its finger's ``home`` fingertip (4, 3) about the vertical through the home
+    fingertips' centroid (rad, unwrapped over time, positive along +z): how far the grasp has
+    been carried round from where the hand's joints are mid-range. height: the fingertip
+    centre's height above the object's origin (m). ``fingertip_positions(q_i)`` gives the four
+    fingertip centres in W (4, 3)."""
+    tips = np.array([fingertip_positions(q_i) for q_i in np.asarray(q, dtype=float)])
+    tips = tips.reshape(-1, 4, 3)
+    home = np.asarray(home, dtype=float)
+    r = tips - np.asarray(pose, dtype=float)[:, None, :3]
+    r0 = home - home.mean(axis=0)
+    azimuth = np.arctan2(r[..., 1], r[..., 0]) - np.arctan2(r0[:, 1], r0[:, 0])
+    azimuth = np.unwrap((azimuth + np.pi) % (2 * np.pi) - np.pi, axis=0)
+    return azimuth, r[..., 2]
+
+
 def compute_metrics(log: dict, lift_duration: float, wall_time_s: float,
                     controller_tick_ms: dict | None, solver_failures: int) -> dict:
     """The metrics.json of DESIGN §4 from a run's log arrays (any length, even empty: a run

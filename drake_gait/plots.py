@@ -2,7 +2,8 @@
 
 pose_error.png — Fig. 7: position and orientation error against time, gait windows shaded;
 quality.png — Fig. 8: the LP's optimal Q̇ and the qualities Q_h, Q_o, Q;
-contact.png — the fingertips' normal forces and the joints' travel within their limits.
+contact.png — the fingertips' normal forces and the joints' travel within their limits;
+grasp.png — where the fingertips hold the object: how far round from the hand's home, how high.
 """
 
 from pathlib import Path
@@ -13,7 +14,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from drake_gait.metrics import gait_windows, orientation_error, unwrapped_yaw  # noqa: E402
+from drake_gait.metrics import (  # noqa: E402
+    fingertip_placement,
+    gait_windows,
+    orientation_error,
+    unwrapped_yaw,
+)
 
 FINGER_COLOURS = ["tab:red", "tab:green", "tab:blue", "goldenrod"]
 
@@ -25,8 +31,9 @@ def _shade_gaits(ax, t, breaking_finger):
                    alpha=0.15, lw=0)
 
 
-def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list[Path]:
-    """Writes the figures of one run into ``out`` and returns their paths."""
+def plot_run(log: dict, out: Path, hand) -> list[Path]:
+    """Writes the figures of one run into ``out`` and returns their paths; ``hand`` a
+    HandModel (the joint limits, and the fingertips' forward kinematics)."""
     t, pose, desired, b = log["t"], log["object_pose"], log["object_pose_desired"], \
         log["breaking_finger"]
     paths = []
@@ -56,7 +63,7 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
         axes[0].plot(t, log["normal_force"][:, k], color=FINGER_COLOURS[k], label=f"finger {k}")
     axes[0].set_ylabel("normal force (N)")
     axes[0].legend(loc="upper right", ncol=4)
-    travel = (log["q"] - q_min) / (q_max - q_min)
+    travel = (log["q"] - hand.q_min) / (hand.q_max - hand.q_min)
     for j in range(travel.shape[1]):
         axes[1].plot(t, travel[:, j], color=FINGER_COLOURS[j // 3], lw=0.8,
                      ls=["-", "--", ":"][j % 3])
@@ -64,6 +71,19 @@ def plot_run(log: dict, out: Path, q_min: np.ndarray, q_max: np.ndarray) -> list
     axes[1].set_ylabel("joint travel (0 = lower, 1 = upper limit)")
     paths.append(_finish(fig, axes, t, b, "Fingertip forces and joint travel (J1 solid, J2 "
                          "dashed, J3 dotted)", out / "contact.png"))
+
+    azimuth, height = fingertip_placement(log["q"], pose, hand.fingertip_positions_at,
+                                          hand.fingertip_positions_at(hand.q_mid))
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for k in range(4):
+        axes[0].plot(t, np.degrees(azimuth[:, k]), color=FINGER_COLOURS[k], label=f"finger {k}")
+        axes[1].plot(t, 1e3 * height[:, k], color=FINGER_COLOURS[k])
+    axes[0].plot(t, np.degrees(azimuth.mean(axis=1)), "k--", lw=1, label="mean")
+    axes[0].set_ylabel("round from home (°)")
+    axes[0].legend(loc="upper left", ncol=5)
+    axes[1].set_ylabel("above the object's origin (mm)")
+    paths.append(_finish(fig, axes, t, b, "Where the fingertips hold the object (hand frame; "
+                         "home: the joints mid-range)", out / "grasp.png"))
     return paths
 
 

@@ -8,7 +8,12 @@ from pathlib import Path
 import numpy as np
 
 from drake_gait.hand import N_FINGERS, HandModel
-from drake_gait.metrics import LIMIT_TOL, longest_limit_hold, relocation_slides
+from drake_gait.metrics import (
+    LIMIT_TOL,
+    fingertip_placement,
+    longest_limit_hold,
+    relocation_slides,
+)
 from drake_gait.plots import plot_disturbance, plot_run
 from drake_gait.scenario import load_scenario
 
@@ -36,7 +41,30 @@ def paper_table(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, st
          _fmt(metrics.get("gait_quality_rate_positive"), " % of gait samples > 0", 100, 0)),
         ("controller time per step", "< 1 ms average", _fmt(tick, " ms median")),
         *_slide_rows(metrics, log, hand),
+        *_placement_rows(metrics, log, hand),
         _limit_row(log, hand),
+    ]
+
+
+def _placement_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, str, str]]:
+    """How far the grasp was carried round the object and up it before any drop (grasp.png;
+    the paper reports neither: its gaits keep the grasp where the hand can hold it)."""
+    t = np.asarray(log["t"])
+    n = len(t) if metrics["drop_time_s"] is None else int(np.searchsorted(
+        t, metrics["drop_time_s"]))
+    if n == 0:
+        return []
+    azimuth, height = fingertip_placement(log["q"][:n], log["object_pose"][:n],
+                                          hand.fingertip_positions_at,
+                                          hand.fingertip_positions_at(hand.q_mid))
+    mean = np.degrees(azimuth.mean(axis=1))
+    i = int(np.argmax(np.abs(mean)))
+    top, k = np.unravel_index(int(np.argmax(height)), height.shape)
+    return [
+        ("grasp carried round from the hand's home (mean of the fingertips)", "—",
+         f"{mean[i]:.0f}° at most ({t[i]:.1f} s), {mean[-1]:.0f}° at the end"),
+        ("highest fingertip above the object's origin", "—",
+         f"{1e3 * height[top, k]:.0f} mm (finger {k}, {t[top]:.1f} s)"),
     ]
 
 
@@ -58,12 +86,8 @@ def _slide_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, st
     if metrics["rotation_rad"] is None:
         return []
 
-    def fingertip_positions(q):
-        hand.update(q)
-        return hand.fingertip_positions()
-
     slides = relocation_slides(log["q"], log["object_pose"], log["breaking_finger"],
-                               fingertip_positions)
+                               hand.fingertip_positions_at)
     if not len(slides):
         return []
     return [
@@ -80,7 +104,7 @@ def report(run_dir: Path) -> list[Path]:
     log = dict(np.load(run_dir / "log.npz"))
     metrics = json.loads((run_dir / "metrics.json").read_text())
     hand = HandModel()
-    written = plot_run(log, run_dir, hand.q_min, hand.q_max)
+    written = plot_run(log, run_dir, hand)
     scenario_path = run_dir / "scenario.yaml"
     scenario = load_scenario(scenario_path) if scenario_path.exists() else None
     if scenario is not None and (scenario.disturbance or

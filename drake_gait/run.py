@@ -36,7 +36,7 @@ EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 """The shell's convention for a process stopped by a signal: 128 + its number."""
 CHUNK = 0.1
 """Simulated seconds between progress updates and drop checks."""
-FIGURES = ("pose_error.png", "quality.png", "contact.png")
+FIGURES = ("pose_error.png", "quality.png", "contact.png", "grasp.png")
 OUTPUTS = ("metrics.json", "log.npz", "recording.html", *FIGURES, "error.log", "scenario.yaml",
            "disturbance.png", "report.md")
 """Every file a run may write into its output directory."""
@@ -418,7 +418,7 @@ def _write_figures(out: Path, log: dict) -> None:
     hand = HandModel()
     scratch = Path(tempfile.mkdtemp(prefix=".figures.", dir=out))
     try:
-        for path in plot_run(log, scratch, hand.q_min, hand.q_max):
+        for path in plot_run(log, scratch, hand):
             os.replace(path, out / path.name)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -93,14 +93,8 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     assert np.mean(f[:, k] > 0.0) > 0.9  # on the surface, not lifted off it
     assert f[:, others].min() > 0.5
     assert np.mean(log["quality_rate"][start : end + 1] > 0.0) > 0.95  # the paper's Fig. 8
-    hand = HandModel()
-
-    def fingertip_positions(q):
-        hand.update(q)
-        return hand.fingertip_positions()
-
     slide = relocation_slides(log["q"], log["object_pose"], log["breaking_finger"],
-                              fingertip_positions)[0]
+                              HandModel().fingertip_positions_at)[0]
     assert slide < -np.radians(10.0)
 
 

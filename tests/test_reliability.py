@@ -31,7 +31,7 @@ from drake_gait.systems.object_tracker import ObjectTracker
 from drake_gait.systems.tactile import TactileSensorArray
 
 CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
-FIGURES = ("pose_error.png", "quality.png", "contact.png")
+FIGURES = ("pose_error.png", "quality.png", "contact.png", "grasp.png")
 # Gaits start as soon as the hand has held for min_hold_time, so that a 1 s run exercises the
 # gait planner's LP as well as the force QP.
 GAIT_EARLY = "controller.quality_threshold=1000"

@@ -45,7 +45,7 @@ def test_short_run_writes_every_output(short_run):
     assert log["breaking_finger"].shape == (n,) and log["quality_rate"].shape == (n,)
     html = (out / "recording.html").read_text()
     assert "<html" in html.lower() and len(html) > 1_000_000  # meshcat inlined: works offline
-    for png in ("pose_error.png", "quality.png", "contact.png"):
+    for png in ("pose_error.png", "quality.png", "contact.png", "grasp.png"):
         assert (out / png).stat().st_size > 10_000
 
 
@@ -131,6 +131,48 @@ def test_relocation_slides_are_fingertip_azimuths_in_the_object_frame():
     np.testing.assert_allclose(slides, [-(psi[6] - psi[2]), 0.0], atol=1e-12)
 
 
+def test_fingertip_placement_is_azimuth_from_home_and_height_about_the_object():
+    """Home fingertips on a cross about (5, 5, 0); the object at (0.1, 0, 0.01); finger k's
+    tip 4 cm from the object's vertical at its home azimuth plus k·0.1 rad (finger 3 plus a
+    turn that runs on past ±π, unwrapped) and 2k mm above the object's origin."""
+    from drake_gait.metrics import fingertip_placement
+
+    _, psi, pose = _turning_object(0.1)
+    pose[:, 2] = 0.01
+    home_azimuth = np.array([0.0, 0.5, 1.0, 1.5]) * np.pi
+    home = np.stack([5 + np.cos(home_azimuth), 5 + np.sin(home_azimuth), np.zeros(4)], 1)
+    offset = np.tile(0.1 * np.arange(4.0), (20, 1))
+    offset[:, 3] += 4.0 * psi  # on to 4.1 rad past finger 3's home at 1.5π: past ±π
+    angle = home_azimuth + offset
+    tips = np.stack([0.1 + 0.04 * np.cos(angle), 0.04 * np.sin(angle),
+                     np.tile(0.01 + 0.002 * np.arange(4.0), (20, 1))], 2)
+    azimuth, height = fingertip_placement(np.arange(20.0)[:, None], pose,
+                                          lambda q: tips[int(q[0])], home)
+    np.testing.assert_allclose(azimuth, offset, atol=1e-12)
+    np.testing.assert_allclose(height, np.tile(0.002 * np.arange(4.0), (20, 1)), atol=1e-12)
+
+
+def test_report_tables_how_far_round_and_up_the_grasp_went_before_a_drop(hand):
+    """The hand at mid-range (its home) above an object at the palm's axis, its origin 10 mm
+    below the fingertips' height at first, 30 mm from 0.5 s, dropped at 1.0 s and far below
+    after: the grasp never went round, and the highest fingertip is 30 mm above the origin."""
+    from drake_gait.report import paper_table
+
+    t, _, pose = _turning_object(0.0)
+    z_home = hand.fingertip_positions_at(hand.q_mid)[:, 2].max()
+    pose[:, 2] = np.where(t < 0.45, z_home - 0.01, z_home - 0.03)
+    pose[10:, 2] = z_home - 0.2
+    log = {"t": t, "object_pose": pose, "breaking_finger": np.full(20, -1),
+           "q": np.tile(hand.q_mid, (20, 1))}
+    metrics = {"max_position_error_m": 0.0, "max_orientation_error_rad": 0.0, "dropped": True,
+               "drop_time_s": float(t[10]), "rotation_rad": None, "gait_count": 0}
+    rows = {name: value for name, _, value in paper_table(metrics, log, hand)}
+    assert rows["grasp carried round from the hand's home (mean of the fingertips)"] == \
+        "0° at most (0.0 s), 0° at the end"
+    assert rows["highest fingertip above the object's origin"].startswith("30 mm (finger ")
+    assert rows["highest fingertip above the object's origin"].endswith(", 0.5 s)")
+
+
 def test_report_tables_the_relocation_slides_against_the_pace(hand):
     """A still hand and an object turning under it at 0.5 rad/s: each of the two gaits slides
     back by what the object turned from its first sample to its last (0.4 s: 0.2 rad), and
@@ -143,7 +185,8 @@ def test_report_tables_the_relocation_slides_against_the_pace(hand):
     b[2:7], b[9:14] = 2, 0
     log = {"t": t, "object_pose": pose, "breaking_finger": b, "q": np.tile(BENCH_POSTURE, (20, 1))}
     metrics = {"max_position_error_m": 0.0, "max_orientation_error_rad": 0.0, "dropped": False,
-               "rotation_rad": psi[-1], "gait_count": 2, "gait_quality_rate_positive": 1.0}
+               "drop_time_s": None, "rotation_rad": psi[-1], "gait_count": 2,
+               "gait_quality_rate_positive": 1.0}
     rows = {name: value for name, _, value in paper_table(metrics, log, hand)}
     assert rows["mean relocation slide, object frame"] == f"{np.degrees(0.2):.0f}° back"
     assert rows["slide that keeps the grasp in place"] == f"{np.degrees(4 * 0.95 / 2):.0f}° back"
@@ -170,8 +213,9 @@ def test_longest_limit_hold_is_the_longest_stretch_a_holding_finger_sits_at_a_li
     assert longest_limit_hold(t, np.tile(BENCH_POSTURE, (20, 1)), b, hand.q_min, hand.q_max) \
         is None
     metrics = {"max_position_error_m": 0.0, "max_orientation_error_rad": 0.0, "dropped": False,
-               "rotation_rad": None, "gait_count": 0}
-    log = {"t": t, "q": q, "breaking_finger": np.full(20, -1)}
+               "drop_time_s": None, "rotation_rad": None, "gait_count": 0}
+    log = {"t": t, "q": q, "breaking_finger": np.full(20, -1),
+           "object_pose": _turning_object(0.0)[2]}
     rows = {name: value for name, _, value in paper_table(metrics, log, hand)}
     # With no gait at all, finger 1's whole stretch.
     assert rows["longest hold within 3° of a joint limit"] == "finger 1, 0.9 s (0.3–1.2 s)"
@@ -184,7 +228,7 @@ def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_
     metrics = json.loads((out / "metrics.json").read_text())
     assert "| max position error after the lift | 0.005 m (Fig. 7) | " \
            f"{metrics['max_position_error_m']:.4f} m |" in table
-    for png in ("pose_error.png", "quality.png", "contact.png"):
+    for png in ("pose_error.png", "quality.png", "contact.png", "grasp.png"):
         assert (out / png).stat().st_size > 10_000
     # The run saved its resolved scenario, which loads back to the same task.
     from drake_gait.scenario import load_scenario
