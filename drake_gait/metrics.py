@@ -151,7 +151,7 @@ def fingertip_placement(q: np.ndarray, pose: np.ndarray, fingertip_positions,
     centre's height above the object's origin (m). ``fingertip_positions(q_i)`` gives the four
     fingertip centres in W (4, 3)."""
     tips = np.array([fingertip_positions(q_i) for q_i in np.asarray(q, dtype=float)])
-    tips = tips.reshape(-1, 4, 3)
+    tips = tips.reshape(-1, 4, 3)  # an empty log gives shape (0,): make it (0, 4, 3)
     home = np.asarray(home, dtype=float)
     r = tips - np.asarray(pose, dtype=float)[:, None, :3]
     r0 = home - home.mean(axis=0)
