@@ -20,7 +20,8 @@ world frame W, with torque about the object's tracked origin ``p_WO``. Note that
 this is the opposite of Drake's ``SpatialForce``/``SpatialVelocity`` order.
 
 The module is pure functions only (:func:`pose_error`, :func:`velocity_error`,
-:func:`saturate_error`, :func:`integrate_error` and :func:`impedance_wrench`);
+:func:`yaw_error`, :func:`saturate_error`, :func:`integrate_error` and
+:func:`impedance_wrench`);
 ``mass`` is always the object mass the controller BELIEVES (the scenario's
 ``controller.object_mass``), never the simulated one. The caller owns ``∫e dt``:
 a LeafSystem keeps the integral in its own discrete state and calls the pure
@@ -30,6 +31,7 @@ integrate twice.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +45,7 @@ __all__ = [
     "pose_error",
     "saturate_error",
     "velocity_error",
+    "yaw_error",
 ]
 
 
@@ -116,10 +119,59 @@ class ImpedanceGains:
                    error_limit=config.error_limit)
 
 
-def saturate_error(e: np.ndarray, gains: ImpedanceGains) -> np.ndarray:
-    """The pose error clamped componentwise to ``gains.error_limit``."""
+def saturate_error(e: np.ndarray, gains: ImpedanceGains, yaw: float) -> np.ndarray:
+    """The pose error clamped componentwise to ``gains.error_limit``, after a yaw error ``yaw``
+    (:func:`yaw_error`) beyond its limit is taken in on SO(3).
+
+    The log map of a large yaw error reports the tilt turned about z by half the yaw (75° at
+    2.6 rad): the tilt stiffness then pushes sideways to the tilt and, with the undistorted
+    damping of ė, the object flutters. A rotation command the hand cannot follow (a stalled or
+    lagging turn) gives just that while the tilt stays small, so beyond the limit the rotation
+    error becomes ``R_swing Rz(±limit)``: the desired orientation turned about z towards the
+    actual one, and the tilt (the swing) is the object axis's, whatever the yaw."""
+    limit = gains.error_limit[5]
+    if abs(yaw) > limit:
+        q = _quaternion(e[3:])
+        swing = _turned_about_z(q, -2.0 * math.atan2(q[3], q[0]))
+        taken_in = _turned_about_z(swing, math.copysign(limit, yaw))
+        e = np.concatenate([e[:3], _rotation_vector(taken_in)])
     # np.minimum(np.maximum()) is np.clip without its ~4 µs of Python-level dispatch.
     return np.minimum(np.maximum(e, gains._error_floor), gains.error_limit)
+
+
+def yaw_error(rotation_vector: np.ndarray, previous: float) -> float:
+    """The twist ψ about world z of the rotation error ``R_err = R_swing Rz(ψ)`` (of
+    :func:`pose_error`'s rotation vector), unwrapped: of ψ + 2πn the one nearest ``previous``
+    (the last tick's), so an object lagging its turn command by more than π is still behind it,
+    not ahead, and is not turned back."""
+    w, _, _, z = _quaternion(rotation_vector)
+    psi = 2.0 * math.atan2(z, w)
+    return psi + 2.0 * math.pi * round((previous - psi) / (2.0 * math.pi))
+
+
+# Scalar math on 4-tuples: a tick's quaternion work costs ~10 µs, where numpy's per-call overhead
+# on such small arrays took ~40 µs.
+def _quaternion(rotation_vector) -> tuple[float, float, float, float]:
+    """The unit quaternion (w, x, y, z), w >= 0, of a rotation vector (angle <= π)."""
+    x, y, z = (float(c) for c in rotation_vector)
+    angle = math.sqrt(x * x + y * y + z * z)
+    k = 0.5 if angle < 1e-12 else math.sin(0.5 * angle) / angle
+    return math.cos(0.5 * angle), k * x, k * y, k * z
+
+
+def _rotation_vector(q) -> np.ndarray:
+    """The rotation vector of a unit quaternion (w, x, y, z), w >= 0: _quaternion's inverse."""
+    w, x, y, z = q
+    sin_half = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 if sin_half < 1e-12 else 2.0 * math.atan2(sin_half, w) / sin_half
+    return np.array([k * x, k * y, k * z])
+
+
+def _turned_about_z(q, angle: float) -> tuple[float, float, float, float]:
+    """The quaternion q ⊗ Rz(angle), (w, x, y, z)."""
+    c, s = math.cos(0.5 * angle), math.sin(0.5 * angle)
+    w, x, y, z = q
+    return w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s
 
 
 def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:

@@ -187,5 +187,48 @@ def test_saturate_error_clamps_each_component():
     from drake_gait.impedance import saturate_error
 
     gains = ImpedanceGains()
-    e = np.array([0.002, -0.05, 0.02, 0.0, 0.5, -3.0])
-    np.testing.assert_allclose(saturate_error(e, gains), [0.002, -0.01, 0.01, 0.0, 0.1, -0.1])
+    e = np.array([0.002, -0.05, 0.02, 0.0, 0.5, -0.08])
+    np.testing.assert_allclose(saturate_error(e, gains, e[5]),
+                               [0.002, -0.01, 0.01, 0.0, 0.1, -0.08])
+
+
+@pytest.mark.parametrize("yaw", [0.3, 1.0, 2.6, 3.1, -0.3, -2.6])
+def test_saturate_error_takes_a_large_yaw_in_on_so3_keeping_the_tilt(yaw):
+    """A lagging turn must not turn the tilt error: the log map of R_tilt Rz(ψ) reports the tilt
+    turned by ψ/2 about z; saturated, the error is that of R_tilt Rz(±limit), whatever ψ."""
+    from drake_gait.impedance import saturate_error
+
+    gains = ImpedanceGains()
+    tilt = Rotation.from_rotvec([0.01, -0.02, 0.0])  # about a horizontal axis: no twist
+    R_err = tilt * Rotation.from_euler("z", yaw)  # the swing after the twist, in W
+    e = pose_error(RigidTransform(RotationMatrix(R_err.as_matrix()), [0.02, 0, 0]),
+                   RigidTransform())
+    expected = (tilt * Rotation.from_euler("z", np.copysign(0.1, yaw))).as_rotvec()
+    np.testing.assert_allclose(saturate_error(e, gains, yaw), [0.01, 0, 0, *expected], atol=1e-12)
+    if abs(yaw) > 2:  # what the componentwise clamp alone gave: the tilt turned by ~75°
+        assert np.linalg.norm(np.clip(e[3:5], -0.1, 0.1) - expected[:2]) > 0.015
+
+
+def test_saturate_error_is_continuous_where_the_yaw_reaches_its_limit():
+    from drake_gait.impedance import saturate_error
+
+    gains = ImpedanceGains()
+    tilt = Rotation.from_rotvec([0.03, 0.02, 0.0])
+    e = [pose_error(RigidTransform(RotationMatrix((tilt * Rotation.from_euler("z", yaw))
+                                                  .as_matrix()), [0, 0, 0]), RigidTransform())
+         for yaw in (0.1 - 1e-7, 0.1 + 1e-7)]
+    np.testing.assert_allclose(saturate_error(e[0], gains, 0.1 - 1e-7),
+                               saturate_error(e[1], gains, 0.1 + 1e-7), atol=1e-6)
+
+
+def test_yaw_error_is_the_twist_about_z_unwrapped_from_the_last_tick():
+    from drake_gait.impedance import yaw_error
+
+    tilt = Rotation.from_rotvec([0.02, -0.01, 0.0])
+    for lag in (0.3, 2.0, 3.0, 3.5, 5.0, 7.0):  # the object behind its command by `lag`
+        rotvec = (tilt * Rotation.from_euler("z", -lag)).as_rotvec()
+        assert yaw_error(rotvec, previous=-lag + 0.05) == pytest.approx(-lag, abs=1e-12)
+    # From scratch the nearest twist wins: a lag of 3.5 rad looks like a lead of 2π - 3.5.
+    rotvec = Rotation.from_euler("z", -3.5).as_rotvec()
+    assert yaw_error(rotvec, previous=0.0) == pytest.approx(2 * np.pi - 3.5, abs=1e-12)
+    assert yaw_error(np.zeros(3), previous=0.0) == 0.0

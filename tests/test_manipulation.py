@@ -4,7 +4,7 @@ import dataclasses as dc
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
@@ -200,6 +200,23 @@ def test_evaluating_twice_does_not_integrate_twice(hand, p_TC):
     tick(dut, context)
     second = dut.GetOutputPort("F_des").Eval(context)
     assert second[2] - first["F_des"][2] == pytest.approx(-CONFIG.I[2] * -0.01 * CONFIG.period)
+
+
+def test_an_object_lagging_its_turn_by_more_than_pi_is_still_turned_forward(hand, p_TC):
+    """The desired yaw runs ahead of an object that stalls; past a lag of π the log map sees a
+    lead, and only the unwrapped yaw error keeps the torque forward (+z)."""
+    dut, context = make(hand, p_TC)
+    K_z = CONFIG.K[5]
+    for yaw_d in np.arange(0.25, 4.0, 0.25):  # the object stays at yaw 0
+        dut.GetInputPort("X_WOd").FixValue(context, RigidTransform(RotationMatrix.MakeZRotation(
+            yaw_d), [0.0, 0.0, 0.0]))
+        tau_z = dut.GetOutputPort("F_des").Eval(context)[5]
+        assert tau_z >= K_z * CONFIG.error_limit[5] - 1e-9, yaw_d
+        tick(dut, context)
+    fresh, fresh_context = make(hand, p_TC, X_WO=RigidTransform())
+    fresh.GetInputPort("X_WOd").FixValue(fresh_context, RigidTransform(
+        RotationMatrix.MakeZRotation(3.75), [0.0, 0.0, 0.0]))
+    assert fresh.GetOutputPort("F_des").Eval(fresh_context)[5] < 0  # nearest: a lead of 2.53
 
 
 @pytest.mark.parametrize("mass", [0.3, 0.6])

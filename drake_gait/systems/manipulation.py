@@ -28,6 +28,7 @@ from drake_gait.impedance import (
     pose_error,
     saturate_error,
     velocity_error,
+    yaw_error,
 )
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.timing import TickTimer
@@ -46,6 +47,7 @@ class _Tick:
     last_normal: np.ndarray  # (4, 3) the last inward normal each fingertip sensed (0: none)
     fault: bool  # no new force solution this tick
     release_load: float = np.nan  # the releasing finger's normal force when its release began
+    yaw_error: float = 0.0  # the unwrapped yaw error (impedance.yaw_error) of this tick
 
     @classmethod
     def empty(cls) -> _Tick:
@@ -62,19 +64,21 @@ class _Tick:
         """The next discrete memory, in the layout of _MEMORY."""
         return np.concatenate(
             (self.integral, self.f.reshape(-1), self.last_normal.reshape(-1), self.tau, self.F_des,
-             [self.release_load])
+             [self.release_load, self.yaw_error])
         )
 
 
 # Layout of the memory group: ∫e, f* (f_prev of the next tick), the last sensed normals, τ and
-# F_des of the last good tick, and the releasing finger's load (NaN: no release under way).
+# F_des of the last good tick, the releasing finger's load (NaN: no release under way) and the
+# unwrapped yaw error.
 _INTEGRAL = slice(0, 6)
 _F_PREV = slice(6, 18)
 _LAST_NORMAL = slice(18, 30)
 _TAU_PREV = slice(30, 42)
 _F_DES_PREV = slice(42, 48)
 _RELEASE_LOAD = 48
-_MEMORY_SIZE = 49
+_YAW_ERROR = 49
+_MEMORY_SIZE = 50
 
 
 def _all_finite(*arrays) -> bool:
@@ -200,6 +204,7 @@ class ManipulationController(LeafSystem):
         last_normal = memory[_LAST_NORMAL].reshape(N_FINGERS, 3)
         F_des_prev = memory[_F_DES_PREV]
         release_load = memory[_RELEASE_LOAD]
+        yaw = memory[_YAW_ERROR]
 
         x = self._hand_state.Eval(context)
         contact_reading = self._in_contact.Eval(context)
@@ -216,6 +221,7 @@ class ManipulationController(LeafSystem):
                 last_normal.copy(),
                 True,
                 release_load,
+                yaw,
             )
         I_b = int(round(breaking[0]))
         in_contact = contact_reading > 0.5
@@ -241,7 +247,8 @@ class ManipulationController(LeafSystem):
         p_WO = None
         if object_ok:
             p_WO = X_WO.translation()
-            e = saturate_error(e, self._gains)
+            yaw = yaw_error(e[3:], yaw)
+            e = saturate_error(e, self._gains, yaw)
             integral_new = integrate_error(integral, e, self._period, self._gains)
             F_des = impedance_wrench(
                 e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
@@ -291,7 +298,8 @@ class ManipulationController(LeafSystem):
                     R_WT = hand.fingertip_frames()[1][k]
                     p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
                     tau[s] += (self._config.gait_normal_force * n) @ hand.jacobian(k, p_TQ)
-        return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault, release_load)
+        return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault, release_load,
+                     yaw)
 
     def _closing_direction(self, k: int, last_normal: np.ndarray, p_WO) -> np.ndarray | None:
         norm = np.linalg.norm(last_normal)
