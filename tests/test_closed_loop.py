@@ -61,6 +61,22 @@ def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
     assert error[t >= 9.0].max() < 2e-3
 
 
+def test_a_turn_the_hand_cannot_follow_stalls_and_stays(tmp_path):
+    """Without gaits the hand turns the cylinder until its fingers run out of reach, then holds
+    it there while the command runs on (at 0.6 rad/s, so that it laps the object within the
+    test): no flutter when the lag passes ~2.5 rad, where the log map's tilt error would turn
+    sideways, and no turning back when it passes π."""
+    log = _run(tmp_path, "cylinder.yaml", [
+        "controller.gaits=false", "task.yaw_rate=0.6", "task.duration=11.0"])
+    t, pose = log["t"], log["object_pose"]
+    yaw = np.unwrap(2 * np.arctan2(pose[:, 6], pose[:, 3]))
+    stalled = t >= 6.5  # settled off its peak at 4 s; the lag is 1.9 rad, π at ~8.4 s
+    assert 1.2 < yaw[stalled][0] < 2.4
+    assert np.ptp(yaw[stalled]) < 0.1
+    assert _height_error(log, 6.5).max() < 5e-3
+    assert np.abs(log["v"][stalled]).max() < 0.1  # rad/s: the joints are still
+
+
 @pytest.fixture(scope="module")
 def gait_run(tmp_path_factory):
     """The paper's cylinder with gaits, long enough for the first relocation to finish."""
