@@ -91,7 +91,8 @@ class ImpedanceGains:
         default_factory=lambda: np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
     )
     """The pose error is saturated at this (m, rad) before the law sees it, so a command the
-    hand cannot follow (a stalled rotation) asks for a bounded wrench, not an ever larger one."""
+    hand cannot follow (a stalled rotation) asks for a bounded wrench, not an ever larger one
+    (the yaw on SO(3): :func:`saturate_error`)."""
 
     def __post_init__(self):
         for name in ("K", "B", "I", "integral_limit", "error_limit"):

@@ -190,7 +190,8 @@ class ControllerConfig:
     error_limit: list[float] = dc.field(
         default_factory=lambda: [0.05, 0.05, 0.05, 0.03, 0.03, 0.03])
     """The pose error (m, rad) is saturated here before (11): a stalled command asks for a
-    bounded wrench."""
+    bounded wrench (a yaw error beyond its limit is taken in on SO(3), unwrapped:
+    ``impedance.saturate_error``)."""
     alpha: list[float] = dc.field(default_factory=lambda: [0.01, 0.01, 1000.0])
     """α1, α2, α3 of (12a)."""
     friction: float = 0.5
