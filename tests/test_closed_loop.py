@@ -7,7 +7,12 @@ import pytest
 
 from drake_gait import PACKAGE_DIR
 from drake_gait.hand import HandModel
-from drake_gait.metrics import finished_gait_windows, position_error, relocation_slides
+from drake_gait.metrics import (
+    finished_gait_windows,
+    position_error,
+    relocation_slides,
+    unwrapped_yaw,
+)
 from drake_gait.run import run_scenario
 from drake_gait.scenario import ControllerConfig, load_scenario
 
@@ -68,8 +73,7 @@ def test_a_turn_the_hand_cannot_follow_stalls_and_stays(tmp_path):
     sideways, and no turning back when it passes π."""
     log = _run(tmp_path, "cylinder.yaml", [
         "controller.gaits=false", "task.yaw_rate=0.6", "task.duration=11.0"])
-    t, pose = log["t"], log["object_pose"]
-    yaw = np.unwrap(2 * np.arctan2(pose[:, 6], pose[:, 3]))
+    t, yaw = log["t"], unwrapped_yaw(log["object_pose"])
     stalled = t >= 6.5  # settled off its peak at 4 s; the lag is 1.9 rad, π at ~8.4 s
     assert 1.2 < yaw[stalled][0] < 2.4
     assert np.ptp(yaw[stalled]) < 0.1

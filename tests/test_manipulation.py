@@ -213,7 +213,7 @@ def test_an_object_lagging_its_turn_by_more_than_pi_is_still_turned_forward(hand
         tau_z = dut.GetOutputPort("F_des").Eval(context)[5]
         assert tau_z >= K_z * CONFIG.error_limit[5] - 1e-9, yaw_d
         tick(dut, context)
-    fresh, fresh_context = make(hand, p_TC, X_WO=RigidTransform())
+    fresh, fresh_context = make(hand, p_TC)
     fresh.GetInputPort("X_WOd").FixValue(fresh_context, RigidTransform(
         RotationMatrix.MakeZRotation(3.75), [0.0, 0.0, 0.0]))
     assert fresh.GetOutputPort("F_des").Eval(fresh_context)[5] < 0  # nearest: a lead of 2.53
