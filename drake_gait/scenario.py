@@ -166,6 +166,16 @@ class ControllerConfig:
     (9)'s force error was still clamped at ±f_des; not re-measured since)."""
     gait_normal_force: float = 0.6
     """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
+    grasp_plane_stiffness: float = 100.0
+    """Extension of (9) (N/m): a spring pulls the gaiting fingertip back onto the plane of the
+    three holding contacts (FingerGaitPlanner); 0 is the paper's law. LP (8) plans no motion off
+    that plane (``keep_grasp_plane``), but (9)'s soft K_v does not hold the finger to the plan
+    against the turning object's friction: on the paper's cylinder a fingertip planned to rise
+    at 0.4 mm/s rose at 7 mm/s, and the contacts climbed 50 mm in 32 gaits, to the cylinder's
+    top edge, where it was dropped at 58.5 s. With 100 they stayed within 10 mm of their start
+    and the cylinder was held all 66 s (13.2 rad); 300 drew them 12 mm down instead. ``drake-gait
+    eval`` passed 4 of its 12 runs against 2, and held 8 of its 11 runs with gaits against 7
+    (measured)."""
 
     # Manipulation controller: impedance (11) and the force QP (12).
     K: list[float] = dc.field(default_factory=lambda: [200.0, 200.0, 200.0, 10.0, 10.0, 2.5])

@@ -299,6 +299,35 @@ def test_grasp_plane_keeps_the_fingertip_parallel_to_the_holding_contacts(hand, 
     assert abs(n_plane @ v) <= 1e-9 * np.linalg.norm(v) * np.linalg.norm(n_plane)
 
 
+def test_grasp_plane_spring_pulls_the_fingertip_back_onto_the_plane(hand):
+    """Finger 0 raised off the plane of the other three contacts: the extension of (9) adds
+    −k d Jᵀ n_p to its torque, a fingertip force back towards the plane."""
+    from drake_gait.bench import tactile_toward_axis
+    from drake_gait.systems.quality_analyzer import contact_points
+
+    q = BENCH_POSTURE.copy()
+    q[0] -= 0.15  # J1 of finger 0 opened: its fingertip rises above the others
+    p_TC = tactile_toward_axis(hand, q)
+    hand.update(q)
+    p_W, _ = contact_points(hand, p_TC, np.ones(4))
+    n_p = np.cross(p_W[2] - p_W[1], p_W[3] - p_W[1])
+    n_p /= np.linalg.norm(n_p)
+    d = n_p @ (p_W[0] - p_W[1])
+    assert abs(d) > 0.003  # the premise: several millimetres off the plane
+    J = hand.jacobian(0, p_TC[:3])
+
+    tau = {}
+    for k in (0.0, 150.0):
+        dut, context, _ = _make(hand, p_TC, grasp_plane_stiffness=k)
+        _set(dut, context, hand_state=np.concatenate([q, np.zeros(12)]))
+        tau[k] = _out(dut, context, "tau")
+    spring = tau[150.0] - tau[0.0]
+    np.testing.assert_allclose(spring[:3], -150.0 * d * (J.T @ n_p), rtol=1e-9, atol=1e-15)
+    assert not spring[3:].any()
+    force = np.linalg.solve(J.T, spring[:3])  # the fingertip force the torque makes
+    assert (force @ n_p) * d < 0.0  # towards the plane
+
+
 def test_finger_clearance_keeps_the_fingertip_from_closing_on_the_others(hand, p_TC):
     # A clearance wider than the grasp's fingertip spacing (~5.7 cm between neighbours) makes
     # every other fingertip "too close": the fingertip may then not approach any of them.

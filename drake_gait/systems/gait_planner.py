@@ -88,6 +88,9 @@ class FingerGaitPlanner(LeafSystem):
       f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force. The
       paper's (9) has no gravity term, but its §5 torque τ = J_hᵀ f* + N(q) has, and (9)
       replaces that torque for finger I_b; without N_Ib the finger would sag by N/K_v.
+      With ``config.grasp_plane_stiffness`` > 0 (an extension) also −k d Jᵀ n_p: a spring that
+      pulls the fingertip back onto the plane of the three holding contacts (unit normal n_p,
+      d the fingertip's signed distance from it).
 
     With I_b < 0 (all four hold) τ = 0, q̇_des = 0 and Q̇ = NaN. A non-finite input while
     gaiting counts as a failure: τ = 0, q̇_des ramps towards zero, Q̇ = NaN.
@@ -251,12 +254,12 @@ class FingerGaitPlanner(LeafSystem):
             n = toward / max(np.linalg.norm(toward), 1e-12)
         a = J.T @ n
         rows = a[None, :]
+        n_plane = cross3(p_static[1] - p_static[0], p_static[2] - p_static[0])
         if cfg.keep_grasp_plane:
             # Extension: the fingertip also moves parallel to the plane of the three holding
             # contacts. Q_o (2) sees only the projection onto that plane, so without this row
             # the LP's vertex drifts the fingertip along the plane's normal (down the cylinder,
             # ~8 mm per gait, measured) until the finger runs out of reach.
-            n_plane = cross3(p_static[1] - p_static[0], p_static[2] - p_static[0])
             rows = np.vstack([a, J.T @ n_plane])
         # (8d) is measured from the previous command projected onto this tick's constraints:
         # the tactile normal turns as the fingertip slides, and the previous command, tangent
@@ -289,6 +292,16 @@ class FingerGaitPlanner(LeafSystem):
         tau[s] = (
             self._Kv * (qdot_des - v[s]) + self._Kf * a * f_error + hand.gravity_compensation()[s]
         )
+        plane_norm = np.sqrt(n_plane @ n_plane)
+        if cfg.grasp_plane_stiffness > 0.0 and plane_norm > 0.0:
+            # Extension of (9): a spring along the plane's normal pulls the fingertip back onto
+            # the plane of the three holding contacts. The velocity row above plans no motion
+            # off the plane, but (9)'s soft K_v does not hold the finger to the plan: friction
+            # from the turning object pushed the fingertip up the cylinder by up to 16 mm in a
+            # gait, and the grasp climbed to the cylinder's top edge in 58 s (measured).
+            n_hat = n_plane / plane_norm
+            offset = n_hat @ (p_W[k] - p_static[0])
+            tau[s] -= cfg.grasp_plane_stiffness * offset * (J.T @ n_hat)
         return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed)
 
     def _clearance(self, k: int, v: np.ndarray):
