@@ -3,6 +3,7 @@ results against this run's, from the files the run wrote (log.npz, metrics.json,
 scenario.yaml)."""
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from drake_gait.metrics import (
     relocation_slides,
 )
 from drake_gait.plots import plot_disturbance, plot_run
-from drake_gait.scenario import load_scenario
+from drake_gait.scenario import ScenarioError, load_scenario
 
 
 def _fmt(value, unit="", scale=1.0, digits=3):
@@ -106,7 +107,12 @@ def report(run_dir: Path) -> list[Path]:
     hand = HandModel()
     written = plot_run(log, run_dir, hand)
     scenario_path = run_dir / "scenario.yaml"
-    scenario = load_scenario(scenario_path) if scenario_path.exists() else None
+    scenario = None
+    if scenario_path.exists():
+        try:
+            scenario = load_scenario(scenario_path)
+        except ScenarioError as e:  # e.g. written by another version: the log still reports
+            sys.stderr.write(f"drake-gait: {e}; the disturbance figure is left out\n")
     if scenario is not None and (scenario.disturbance or
                                  scenario.believed_object_mass() != scenario.object.mass):
         written.append(plot_disturbance(log, scenario.disturbance, scenario.object.mass,

@@ -236,6 +236,21 @@ def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_
     assert load_scenario(out / "scenario.yaml").task.duration == pytest.approx(1.5)
 
 
+def test_report_of_a_run_whose_scenario_no_longer_loads_still_reports(short_run, tmp_path,
+                                                                      capsys):
+    """A run written by another version (a key this one does not know): the log still gives
+    the figures and the table, and the warning names the key."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(short_run[0], out)
+    text = (out / "scenario.yaml").read_text()
+    (out / "scenario.yaml").write_text(text.replace("controller:\n", "controller:\n  retired: 1\n"))
+    assert main(["report", str(out)]) == 0
+    assert "controller.retired: unknown key" in capsys.readouterr().err
+    assert (out / "report.md").stat().st_size > 0
+
+
 def test_report_of_a_directory_without_a_run_is_bad_input(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "not a run" in capsys.readouterr().err
