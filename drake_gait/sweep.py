@@ -58,7 +58,6 @@ from drake_gait.run import EXIT_BAD_INPUT, EXIT_DROPPED, EXIT_OK, EXIT_SIGNAL, a
 from drake_gait.scenario import Scenario, ScenarioError, load_scenario, parse_yaml, read_utf8
 
 EXIT_BELOW_TARGET = 1
-EXIT_INTERRUPTED = EXIT_SIGNAL[signal.SIGINT]
 KINDS = ("constant", "uniform", "integers", "choice", "grid")
 """The distributions a parameter may take: ``{kind: argument}``; a bare value is a constant."""
 PUSH_FIELDS = ("force", "start", "duration", "direction")
@@ -785,6 +784,26 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, previous)
 
 
+@contextlib.contextmanager
+def _sigterm_interrupts(received: list):
+    """SIGTERM (``kill``'s, a batch system's stop) interrupts the block as Ctrl-C does, so
+    that the sweep stops its trials and keeps its rows either way; ``received`` gets the
+    signal. Python's default would end the sweep at once and leave its trials running."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _duration(seconds: float) -> str:
     seconds = int(round(seconds))
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
@@ -1178,7 +1197,8 @@ def compare(a: Path, b: Path) -> int:
 
 def main(args) -> int:
     """``drake-gait sweep``: 0 the sweep finished and met its target, 1 below it, 2 bad input,
-    130 interrupted (the rows so far kept in results.csv; the same command resumes)."""
+    130 (Ctrl-C) or 143 (SIGTERM) interrupted (the rows so far kept in results.csv; the same
+    command resumes)."""
     if args.report_only is not None or args.compare is not None:
         if args.spec is not None or (args.report_only is not None and args.compare is not None):
             return _bad("--report-only DIR and --compare A B take no SPEC, nor each other")
@@ -1194,15 +1214,19 @@ def main(args) -> int:
         done = prepare_dir(args.out, spec, trials, args.force)
     except SweepError as e:
         return _bad(str(e))
+    received = []
     try:
-        rows = run_sweep(spec, trials, args.out, done, args.scheduler, args.workers,
-                         sys.stderr)
+        with _sigterm_interrupts(received):
+            rows = run_sweep(spec, trials, args.out, done, args.scheduler, args.workers,
+                             sys.stderr)
     except KeyboardInterrupt:
+        signum = received[0] if received else signal.SIGINT
         n = len(read_results(args.out / "results.csv", columns(spec),
                              {t.id for t in trials})[0])
-        sys.stderr.write(f"\ndrake-gait: SIGINT; {n} of {spec.trials} trials are in "
-                         f"{args.out / 'results.csv'}; run the same command to resume\n")
-        return EXIT_INTERRUPTED
+        sys.stderr.write(f"\ndrake-gait: {signal.Signals(signum).name}; {n} of {spec.trials} "
+                         f"trials are in {args.out / 'results.csv'}; run the same command to "
+                         "resume\n")
+        return EXIT_SIGNAL[signum]
     except OSError as e:  # e.g. no scheduler at --scheduler
         return _bad(f"--scheduler {args.scheduler}: {e}" if args.scheduler else str(e))
     s = write_report(spec, rows, args.out, sys.stdout)

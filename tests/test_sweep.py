@@ -5,6 +5,10 @@ import csv
 import json
 import math
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -381,3 +385,33 @@ def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, c
     (tmp_path / "other.csv").write_text("x,y\n1,2\n")
     assert main(["sweep", "--compare", str(path_a), str(tmp_path / "other.csv")]) == 2
     assert "not a sweep's results.csv" in capsys.readouterr().err
+
+
+def test_sigterm_stops_the_sweep_and_its_trials_and_keeps_it_resumable(tmp_path):
+    """kill (SIGTERM) of the sweep stops it as Ctrl-C does: exit 143, no trial left running,
+    no row for the trials it stopped (they are run again on resume)."""
+    psutil = pytest.importorskip("psutil")
+    out = tmp_path / "sweep"
+    spec = _spec(tmp_path, "overrides: {task.duration: 30.0}\n",
+                 HEAD.replace("trials: 4", "trials: 2"))
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "drake_gait.cli", "sweep", str(spec), "--out", str(out),
+         "--workers", "1"], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (out / "trials" / "0000" / "run.log").exists():  # a trial is running
+            assert time.monotonic() < deadline and sweep.poll() is None
+            time.sleep(0.2)
+        time.sleep(2.0)
+        sweep.send_signal(signal.SIGTERM)
+        _, err = sweep.communicate(timeout=60.0)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 143, err
+    assert "SIGTERM; 0 of 2 trials are in" in err
+    assert _rows(out) == []
+    time.sleep(1.0)
+    left = [p for p in psutil.process_iter(["cmdline"])
+            if str(out) in " ".join(p.info["cmdline"] or [])]
+    assert left == []
