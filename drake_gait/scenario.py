@@ -106,22 +106,23 @@ class ControllerConfig:
     """(8b): |q̇| ≤ qdot_max (rad/s). §6.2 has 1; see ``sigma`` for why the gaits are faster."""
     sigma: float = 0.006
     """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 3 rad/s² at this period. §6.2 has
-    0.002 (1 rad/s²). Fast relocations hold the object steadier. With σ 0.003 and |q̇| ≤ 1 a
-    gait of the paper's cylinder took 1.8 s, and its position error grew from ~2 mm to ~10 mm
-    over the run (the mean over 6 s windows), off in a direction that turned with each gait
-    and was not taken back in the holds between: the force QP asked for 2–3.6 N sideways
-    while the object stayed put, its fingers straightened (J3 near 0°) by then. With σ 0.006,
-    |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait takes 1.2 s and the error stays at 2–3 mm (at
-    most 5.9 mm, 0.019 rad; σ 0.006 alone: 10.0 mm — measured). Each relocation still ends
-    at ``finger_clearance`` from the neighbour that gaits next (README, Status), so a faster
-    gait moves its fingertip back less (33° round the object against 47°) but more often."""
+    0.002 (1 rad/s²). The gait cycle has to be short. Each relocation moves its fingertip
+    back round the object by at most ~45°: it stops at ``finger_clearance`` from its trailing
+    neighbour, and that finger gaits next (§3's choice keeps the three holders spread). The
+    object meanwhile turns four gait cycles' worth per finger. With σ 0.003 and |q̇| ≤ 1 the
+    paper's cylinder took 2.14 s a gait: 98° of turn per finger per round of four gaits
+    against 47° moved back. The fingertips slipped the difference (~40 % of the 13 rad), the
+    grasp was carried 90° round, the fingers stretched straight, and there the force QP asked
+    for 2–3.6 N sideways while the object stayed put: the position error grew to 11.7 mm.
+    With σ 0.006, |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait takes 1.50 s and the same run's
+    errors stay within 5.9 mm / 0.019 rad (σ 0.006 alone: 1.92 s, 10.0 mm — measured)."""
     sigma_brake: float = 0.024
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
     per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
     passed its best contact needs ticks to stop, each with Q̇ < 0: with σ 0.006 and |q̇| ≤ 2
     but no brake, 86.5 % of the paper's cylinder's gait samples had Q̇ > 0 (its Fig. 8
-    target is 95 %); with 0.024, 94.3 %, and with the firm-contact end of a gait
-    (``GraspQualityAnalyzer``) as well, 98.6 % (measured)."""
+    target is 95 %); with 0.024 (and the firm-contact end of a gait,
+    ``GraspQualityAnalyzer``) 98.6 % (measured)."""
     finger_clearance: float = 0.01
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
     fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
