@@ -102,27 +102,14 @@ class ControllerConfig:
     mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median
     trial had 98 % (97 of its 100 trials at least 95 %) and it succeeded in 98 trials
     against 96 (2 gained, none lost) — measured."""
-    qdot_max: float = 2.0
-    """(8b): |q̇| ≤ qdot_max (rad/s). §6.2 has 1; see ``sigma`` for why the gaits are faster."""
-    sigma: float = 0.006
-    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 3 rad/s² at this period. §6.2 has
-    0.002 (1 rad/s²). The gait cycle has to be short. Each relocation moves its fingertip
-    back round the object by at most ~45°: it stops at ``finger_clearance`` from its trailing
-    neighbour, and that finger gaits next (§3's choice keeps the three holders spread). The
-    object meanwhile turns four gait cycles' worth per finger. With σ 0.003 and |q̇| ≤ 1 the
-    paper's cylinder took 2.14 s a gait: 98° of turn per finger per round of four gaits
-    against 47° moved back. The fingertips slipped the difference (~40 % of the 13 rad), the
-    grasp was carried 90° round, the fingers stretched straight, and there the force QP asked
-    for 2–3.6 N sideways while the object stayed put: the position error grew to 11.7 mm.
-    With σ 0.006, |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait takes 1.50 s and the same run's
-    errors stay within 5.9 mm / 0.019 rad (σ 0.006 alone: 1.92 s, 10.0 mm — measured)."""
-    sigma_brake: float = 0.024
-    """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
-    per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
-    passed its best contact needs ticks to stop, each with Q̇ < 0: with σ 0.006 and |q̇| ≤ 2
-    but no brake, 86.5 % of the paper's cylinder's gait samples had Q̇ > 0 (its Fig. 8
-    target is 95 %); with 0.024 (and the firm-contact end of a gait,
-    ``GraspQualityAnalyzer``) 98.6 % (measured)."""
+    qdot_max: float = 1.0
+    """(8b): |q̇| ≤ qdot_max (rad/s)."""
+    sigma: float = 0.003
+    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s). §6.2 has 0.002 (1 rad/s² at this
+    period): a relocation then spent its first second accelerating and ended at max_gait_time
+    before its finger was back near mid-range (with 0.003 and a 2.5 s max_gait_time, 3 of 8
+    noisy 35 s cylinder runs turned a full turn, against 2 of 8 with 0.002 and 1.5 s; 0.004 to
+    0.01 were worse — measured)."""
     finger_clearance: float = 0.01
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
     fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
@@ -547,9 +534,6 @@ def _validate_controller(c: ControllerConfig) -> None:
                  "max_gait_time", "gait_normal_force", "min_normal_force", "torque_kp",
                  "torque_ki", "torque_kd", "hold_squeeze"):
         _non_negative(f"controller.{name}", getattr(c, name))
-    if c.sigma_brake != 0.0 and not c.sigma_brake >= c.sigma:
-        raise ScenarioError(f"controller.sigma_brake: must be 0 or >= controller.sigma "
-                            f"({c.sigma}), got {c.sigma_brake}")
     if c.pyramid_edges < 3:
         raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")
     if not 0 <= c.gait_rest <= 3:

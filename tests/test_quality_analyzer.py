@@ -9,7 +9,6 @@ from drake_gait.bench import BENCH_POSTURE
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import (
-    FIRM_CONTACT_FORCE,
     GAIT,
     HOLD,
     RELEASE,
@@ -221,26 +220,12 @@ def test_stops_when_rate_is_small_and_finger_back_after_min_gait_time(hand, p_TC
     assert _out(dut, context, "breaking_finger") == -1
 
 
-def test_a_firm_contact_below_the_gait_force_ends_the_gait(hand, p_TC):
-    """(9)'s force term is proportional, so the fingertip settles below f_des: a firm contact
-    (as for a gait's start) brings the finger back, half of f_des is not needed."""
-    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
-    t_start = _run_until_mode(dut, context, cfg, GAIT)
-    k = int(_out(dut, context, "breaking_finger"))
-    f_n = np.full(4, 1.5)
-    f_n[k] = 0.25
-    assert FIRM_CONTACT_FORCE < f_n[k] < cfg.gait_normal_force / 2
-    _set(dut, context, quality_rate=0.0, normal_force=f_n)
-    t_stop = _run_until_mode(dut, context, cfg, HOLD)
-    assert t_stop - t_start == pytest.approx(cfg.min_gait_time)
-
-
 @pytest.mark.parametrize(
     "case",
     [
         dict(quality_rate=10 * DELTA),
         dict(quality_rate=0.0, normal_force=[1.5, 1.5, 1.5, 1.5], in_contact=[0, 0, 0, 0]),
-        dict(quality_rate=0.0, normal_force=np.full(4, 0.15)),  # < FIRM_CONTACT_FORCE
+        dict(quality_rate=0.0, normal_force=np.full(4, 0.2)),  # < gait_normal_force / 2
     ],
     ids=["still_improving", "finger_in_the_air", "finger_touching_lightly"],
 )

@@ -79,10 +79,7 @@ class GraspQualityAnalyzer(LeafSystem):
       the headline campaign's 2298 gaits).
     - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
       optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) or NaN (no plan), and the
-      gaiting fingertip is back in firm contact (``firm_contact_force``, as for a gait's
-      start). Not ``config.gait_normal_force``: (9)'s force term is proportional, so the
-      fingertip settles below its f_des (0.27–0.30 N of 0.6 on the paper's cylinder), and
-      when the end waited for half of f_des a gait spent up to 0.3 s there with Q̇ = 0.
+      gaiting fingertip is back in contact with at least half of ``config.gait_normal_force``.
 
     Hysteresis is by dwell time only: every mode lasts at least its minimum time, so however Q
     or Q̇ hover around their thresholds the mode changes at most once per
@@ -243,7 +240,7 @@ class GraspQualityAnalyzer(LeafSystem):
                 # The LP's Q̇ can stay above δ for long while the three holding fingers keep
                 # losing range; a gait also hands back after max_gait_time.
                 done = no_gain or dwell >= cfg.max_gait_time - _TIME_TOL
-                back = in_contact[k] > 0.5 and f_n[k] >= self._firm_contact_force
+                back = in_contact[k] > 0.5 and f_n[k] >= 0.5 * cfg.gait_normal_force
                 if dwell >= cfg.min_gait_time - _TIME_TOL and done and back:
                     self._set_mode(discrete_state, HOLD, -1, t)
 
