@@ -53,9 +53,10 @@ FAULT_MEANING = {
 }
 
 
-class _Stop(KeyboardInterrupt):
-    """Raised by a second Ctrl-C/SIGTERM: stop now, even inside a simulator step. Not an
-    Exception, so that no ``except Exception`` on the way swallows it; ``signum`` says which."""
+class Stop(KeyboardInterrupt):
+    """Raised by a second Ctrl-C/SIGTERM: stop now, even inside a simulator step (and by a
+    sweep's SIGTERM). Not an Exception, so that no ``except Exception`` on the way swallows it;
+    ``signum`` says which."""
 
     def __init__(self, signum: int):
         super().__init__(signal.Signals(signum).name)
@@ -66,7 +67,7 @@ class _Signals:
     """Ctrl-C and SIGTERM handling for one run.
 
     The first signal only records itself: the simulator's monitor ends the current step and
-    the run writes its outputs. A second one while simulating raises :class:`_Stop` at once
+    the run writes its outputs. A second one while simulating raises :class:`Stop` at once
     (a step that hangs). While the outputs are being written, signals are only recorded, so
     that the files are complete. Handlers can only be installed from the main thread; from any
     other thread the run keeps the process's handlers.
@@ -93,7 +94,7 @@ class _Signals:
         if first:
             self.received = signum
         if not first and not self._writing:
-            raise _Stop(signum)
+            raise Stop(signum)
 
     @contextlib.contextmanager
     def deferred(self):
@@ -207,7 +208,7 @@ def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
             if _advance(simulator, handles, scenario.task.duration, wall_start, progress,
                         signals):
                 stopped = "dropped"
-        except _Stop:
+        except Stop:
             pass
         except KeyboardInterrupt:  # raised by other code, or Python's own SIGINT handler
             signals.received = signals.received or signal.SIGINT

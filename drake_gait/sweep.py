@@ -54,7 +54,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from drake_gait.run import EXIT_BAD_INPUT, EXIT_DROPPED, EXIT_OK, EXIT_SIGNAL, atomic_write
+from drake_gait.run import (
+    EXIT_BAD_INPUT,
+    EXIT_DROPPED,
+    EXIT_OK,
+    EXIT_SIGNAL,
+    Stop,
+    atomic_write,
+)
 from drake_gait.scenario import Scenario, ScenarioError, load_scenario, parse_yaml, read_utf8
 
 EXIT_BELOW_TARGET = 1
@@ -771,37 +778,25 @@ class _Progress:
 
 
 @contextlib.contextmanager
-def _sigint_ignored():
-    """SIGINT ignored while the block runs; processes started in it inherit that (a trial's
-    run installs its own handler, so Ctrl-C still reaches it)."""
+def _handling(signum: int, handler):
+    """``handler`` for ``signum`` while the block runs, the previous one restored after.
+    Handlers can only be installed from the main thread; from any other the block runs with
+    the process's own."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    previous = signal.signal(signum, handler)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        signal.signal(signum, previous)
 
 
-@contextlib.contextmanager
-def _sigterm_interrupts(received: list):
-    """SIGTERM (``kill``'s, a batch system's stop) interrupts the block as Ctrl-C does, so
-    that the sweep stops its trials and keeps its rows either way; ``received`` gets the
-    signal. Python's default would end the sweep at once and leave its trials running."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        received.append(signum)
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+def _interrupt(signum, frame):
+    """SIGTERM (``kill``'s, a batch system's stop) interrupts the sweep as Ctrl-C does, so
+    that it stops its trials and keeps its rows either way: Python's default would end it at
+    once and leave its trials running."""
+    raise Stop(signum)
 
 
 def _duration(seconds: float) -> str:
@@ -837,7 +832,9 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
             # One thread per worker process: each trial is a CPU-bound process of its own. The
             # workers ignore Ctrl-C (the terminal sends it to the whole process group), so
             # that on an interrupt they stay up to stop their trials and close quietly.
-            with _sigint_ignored():
+            # Processes started meanwhile inherit that (a trial's run installs its own
+            # handler, so Ctrl-C still reaches it).
+            with _handling(signal.SIGINT, signal.SIG_IGN):
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
                     # Its dashboard on a free port: two sweeps at once must not collide.
@@ -1214,13 +1211,12 @@ def main(args) -> int:
         done = prepare_dir(args.out, spec, trials, args.force)
     except SweepError as e:
         return _bad(str(e))
-    received = []
     try:
-        with _sigterm_interrupts(received):
+        with _handling(signal.SIGTERM, _interrupt):
             rows = run_sweep(spec, trials, args.out, done, args.scheduler, args.workers,
                              sys.stderr)
-    except KeyboardInterrupt:
-        signum = received[0] if received else signal.SIGINT
+    except KeyboardInterrupt as e:
+        signum = e.signum if isinstance(e, Stop) else signal.SIGINT
         n = len(read_results(args.out / "results.csv", columns(spec),
                              {t.id for t in trials})[0])
         sys.stderr.write(f"\ndrake-gait: {signal.Signals(signum).name}; {n} of {spec.trials} "
