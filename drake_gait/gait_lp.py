@@ -6,6 +6,11 @@
               |qdot - qdot_des,prev|_inf <= sigma        (8d)
               C qdot + xi >= c,  xi >= 0,  cost + M xi   (extension: fingertip clearance)
 
+With sigma_brake > 0 (an extension of (8d)) a joint may slow down towards rest by up to
+sigma_brake per tick, while it still speeds up (and reverses) by sigma: the greedy LP only
+learns that it has passed the best contact when Q̇ turns negative, and every tick it then
+needs to stop is a tick of Q̇ < 0 (the paper's Fig. 8 has Q̇ > 0 through a relocation).
+
 (8b) and (8d) are both per-joint bounds, so they are one bounding box, their intersection.
 The clearance rows (at most three, none by default) are the planner's: they keep the gaiting
 fingertip from running into the other fingertips (FingerGaitPlanner explains them). They are
@@ -100,7 +105,7 @@ class GaitLp:
         return self._prog
 
     def solve(self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002,
-              clearance=None) -> GaitLpSolution:
+              clearance=None, sigma_brake=0.0) -> GaitLpSolution:
         """Solves LP (8) for this tick.
 
         Args:
@@ -112,6 +117,8 @@ class GaitLp:
             qdot_prev: (3,) qdot_des,prev of (8d), the previous tick's command.
             qdot_min, qdot_max: (8b) bounds, scalars or (3,).
             sigma: (8d) bound, scalar or (3,); sigma / T_s bounds the joint acceleration.
+            sigma_brake: 0 for (8d) as the paper has it; else the larger bound on a step of
+                each joint's velocity towards zero (never past it: on past zero sigma holds).
             clearance: None, or (C, c) with C (m, 3), c (m,), m <= 3: also C qdot >= c, soft:
                 where it cannot hold, the largest breach max(c - C qdot) is made least.
 
@@ -123,8 +130,14 @@ class GaitLp:
         g = np.asarray(g, dtype=float).reshape(3)
         rows = np.asarray(a, dtype=float).reshape(-1, 3)
         qdot_prev = np.asarray(qdot_prev, dtype=float).reshape(3)
-        lb = np.maximum(qdot_min, qdot_prev - sigma)
-        ub = np.minimum(qdot_max, qdot_prev + sigma)
+        lb, ub = qdot_prev - sigma, qdot_prev + sigma
+        if sigma_brake > 0.0:
+            slower_down = np.maximum(qdot_prev - sigma_brake, np.minimum(lb, 0.0))
+            slower_up = np.minimum(qdot_prev + sigma_brake, np.maximum(ub, 0.0))
+            lb = np.where(qdot_prev > 0.0, slower_down, lb)
+            ub = np.where(qdot_prev < 0.0, slower_up, ub)
+        lb = np.maximum(qdot_min, lb)
+        ub = np.minimum(qdot_max, ub)
         # NaN anywhere in the bounds reaches lb or ub; infinite (8b) limits are fine as long
         # as (8d) makes the box finite, which also keeps the LP bounded.
         if len(rows) > 2 or not np.isfinite(np.concatenate((g, rows.ravel(), lb, ub))).all() \

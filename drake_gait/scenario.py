@@ -94,6 +94,18 @@ class ControllerConfig:
     seconds")."""
     quality_rate_stop: float = 1e-5
     """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
+    quality_rate_stop_fraction: float = 0.05
+    """Extension of δ: a gait also ends when its Q̇ stays below this fraction of the gait's own
+    peak Q̇ so far for ``stop_window``; 0 is the paper's absolute δ alone. Under the headline
+    campaign's tracker noise the LP keeps finding a sliver of gain after the relocation is
+    done, and the finger crawled on at ~0.08 rad/s with Q̇ at 1–2 % of its peak (still above δ)
+    until ``max_gait_time``: over the first 41 trials (732 gaits, without this) a gait took
+    1.59 s on average, and its Q̇ had fallen below 5 % of its peak after 1.11 s. The slower
+    cycle let the grasp be carried round until fingers stretched straight (some finger's J3
+    below 5° for 12 % of the time), and a straight finger's release shoves the object: it
+    moved more than 5 mm within 0.3 s of 88 % of the gaits that began with J3 below 5°,
+    against 2–5 % otherwise. With 0.05 the trial dropped at 34.7 s that way (0040)
+    holds (24 gaits of 1.07 s against 18 of 1.59 s; J3 never below 5°) — measured."""
     stop_window: float = 0.02
     """How long (s) Q̇ < δ must hold before a gait ends: hysteresis against the LP's dips of a
     tick or two. Each of its samples is a gait sample with Q̇ ≤ 0, which the paper's Fig. 8
@@ -102,14 +114,26 @@ class ControllerConfig:
     mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median
     trial had 98 % (97 of its 100 trials at least 95 %) and it succeeded in 98 trials
     against 96 (2 gained, none lost) — measured."""
-    qdot_max: float = 1.0
-    """(8b): |q̇| ≤ qdot_max (rad/s)."""
-    sigma: float = 0.003
-    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s). §6.2 has 0.002 (1 rad/s² at this
-    period): a relocation then spent its first second accelerating and ended at max_gait_time
-    before its finger was back near mid-range (with 0.003 and a 2.5 s max_gait_time, 3 of 8
-    noisy 35 s cylinder runs turned a full turn, against 2 of 8 with 0.002 and 1.5 s; 0.004 to
-    0.01 were worse — measured)."""
+    qdot_max: float = 2.0
+    """(8b): |q̇| ≤ qdot_max (rad/s). §6.2 has 1; see ``sigma`` for why the gaits are faster."""
+    sigma: float = 0.006
+    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 3 rad/s² at this period. §6.2 has
+    0.002 (1 rad/s²). Fast relocations hold the object steadier. With σ 0.003 and |q̇| ≤ 1 a
+    gait of the paper's cylinder took 1.8 s, and its position error grew from ~2 mm to ~10 mm
+    over the run (the mean over 6 s windows), off in a direction that turned with each gait
+    and was not taken back in the holds between: the force QP asked for 2–3.6 N sideways
+    while the object stayed put, its fingers straightened (J3 near 0°) by then. With σ 0.006,
+    |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait takes 1.2 s and the error stays at 2–3 mm (at
+    most 5.9 mm, 0.019 rad; σ 0.006 alone: 10.0 mm — measured). Each relocation still ends
+    at ``finger_clearance`` from the neighbour that gaits next (README, Status), so a faster
+    gait moves its fingertip back less (33° round the object against 47°) but more often."""
+    sigma_brake: float = 0.024
+    """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
+    per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
+    passed its best contact needs ticks to stop, each with Q̇ < 0: with σ 0.006 and |q̇| ≤ 2
+    but no brake, 86.5 % of the paper's cylinder's gait samples had Q̇ > 0 (its Fig. 8
+    target is 95 %); with 0.024, 94.3 %, and with the firm-contact end of a gait
+    (``GraspQualityAnalyzer``) as well, 98.6 % (measured)."""
     finger_clearance: float = 0.01
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
     fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
@@ -534,6 +558,12 @@ def _validate_controller(c: ControllerConfig) -> None:
                  "max_gait_time", "gait_normal_force", "min_normal_force", "torque_kp",
                  "torque_ki", "torque_kd", "hold_squeeze"):
         _non_negative(f"controller.{name}", getattr(c, name))
+    if c.sigma_brake != 0.0 and not c.sigma_brake >= c.sigma:
+        raise ScenarioError(f"controller.sigma_brake: must be 0 or >= controller.sigma "
+                            f"({c.sigma}), got {c.sigma_brake}")
+    if not 0 <= c.quality_rate_stop_fraction < 1:
+        raise ScenarioError("controller.quality_rate_stop_fraction: must be in [0, 1), got "
+                            f"{c.quality_rate_stop_fraction}")
     if c.pyramid_edges < 3:
         raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")
     if not 0 <= c.gait_rest <= 3:

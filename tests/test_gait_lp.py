@@ -331,3 +331,27 @@ def test_non_finite_clearance_rows_fail():
     sol = lp.solve(np.ones(3), [1.0, 0.0, 0.0], np.zeros(3),
                    clearance=(np.ones((1, 3)), np.array([np.nan])))
     assert not sol.success and lp.failures == 1
+
+
+@pytest.mark.parametrize(
+    "qdot_prev, expected",
+    [
+        (0.5, 0.5 - 0.024),  # braking: by sigma_brake
+        (0.01, 0.0),  # braking: to rest, not past it
+        (0.004, -0.002),  # within sigma of rest: sigma holds, past zero too
+        (-0.5, -0.5 - 0.006),  # speeding up: by sigma only
+    ],
+)
+def test_sigma_brake_lets_a_joint_slow_down_faster_than_it_speeds_up(qdot_prev, expected):
+    """g pulls joint 0 down, (8c) is vacuous: the optimum is the bottom of joint 0's box.
+    Joints 1 and 2 are at rest with g 0 there, so any velocity in their box is optimal."""
+    lp = GaitLp()
+    prev = np.array([qdot_prev, 0.0, 0.0])
+    braked = lp.solve([-1.0, 0.0, 0.0], np.zeros(3), prev, -2.0, 2.0, 0.006, sigma_brake=0.024)
+    assert braked.success
+    assert braked.qdot_des[0] == pytest.approx(expected, abs=1e-12)
+    paper = lp.solve([-1.0, 0.0, 0.0], np.zeros(3), prev, -2.0, 2.0, 0.006)
+    assert paper.qdot_des[0] == pytest.approx(qdot_prev - 0.006, abs=1e-12)
+    # The other way round: g pushes joint 0 up from -qdot_prev.
+    mirrored = lp.solve([1.0, 0.0, 0.0], np.zeros(3), -prev, -2.0, 2.0, 0.006, sigma_brake=0.024)
+    assert mirrored.qdot_des[0] == pytest.approx(-expected, abs=1e-12)

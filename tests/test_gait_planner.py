@@ -131,9 +131,12 @@ def test_force_term_is_the_whole_force_error(hand, p_TC, f_act):
     np.testing.assert_allclose(tau[s], expected, rtol=1e-12, atol=1e-15)
 
 
-def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC):
+@pytest.mark.parametrize("sigma_brake", [0.0, ControllerConfig().sigma_brake],
+                         ids=["paper", "brake"])
+def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC, sigma_brake):
     # A small (8b) bound, so that both the box and the rate limit bind within a few ticks.
-    dut, context, cfg = _make(hand, p_TC, qdot_max=0.007, keep_grasp_plane=False)
+    dut, context, cfg = _make(hand, p_TC, qdot_max=0.007, keep_grasp_plane=False,
+                              sigma_brake=sigma_brake)
     rng = np.random.default_rng(1)
     reached_bound = False
     for _ in range(12):
@@ -147,7 +150,10 @@ def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC):
         assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)  # (8c)
         # (8d), from the previous command projected onto this tick's plane (8c).
         qdot_prev = qdot_prev - a * (a @ qdot_prev) / (a @ a)
-        assert np.abs(qdot_des - qdot_prev).max() <= cfg.sigma + TOL
+        # A joint slowing towards rest (same sign, smaller) may step by sigma_brake.
+        slowing = (qdot_des * qdot_prev >= 0.0) & (np.abs(qdot_des) < np.abs(qdot_prev))
+        bound = np.where(slowing, max(cfg.sigma, cfg.sigma_brake), cfg.sigma)
+        assert (np.abs(qdot_des - qdot_prev) <= bound + TOL).all()
         reached_bound |= np.abs(qdot_des).max() >= cfg.qdot_max - TOL
         _tick(dut, context, cfg.period)
         np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
@@ -219,7 +225,7 @@ def test_a_turned_normal_does_not_make_the_lp_infeasible(hand, p_TC):
 
 def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypatch):
     dut, context, cfg = _make(hand, p_TC, keep_grasp_plane=False)
-    qdot_prev = np.array([0.012, 0.003, 0.010])
+    qdot_prev = cfg.sigma * np.array([4.0, 1.0, 3.5])  # two ticks from rest or more
     dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
     # Fault injection: the solver fails on every tick.
     monkeypatch.setattr(dut._lp, "solve", lambda g, a, prev, *args: GaitLpSolution(

@@ -9,6 +9,7 @@ from drake_gait.bench import BENCH_POSTURE
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import (
+    FIRM_CONTACT_FORCE,
     GAIT,
     HOLD,
     RELEASE,
@@ -220,12 +221,26 @@ def test_stops_when_rate_is_small_and_finger_back_after_min_gait_time(hand, p_TC
     assert _out(dut, context, "breaking_finger") == -1
 
 
+def test_a_firm_contact_below_the_gait_force_ends_the_gait(hand, p_TC):
+    """(9)'s force term is proportional, so the fingertip settles below f_des: a firm contact
+    (as for a gait's start) brings the finger back, half of f_des is not needed."""
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    t_start = _run_until_mode(dut, context, cfg, GAIT)
+    k = int(_out(dut, context, "breaking_finger"))
+    f_n = np.full(4, 1.5)
+    f_n[k] = 0.25
+    assert FIRM_CONTACT_FORCE < f_n[k] < cfg.gait_normal_force / 2
+    _set(dut, context, quality_rate=0.0, normal_force=f_n)
+    t_stop = _run_until_mode(dut, context, cfg, HOLD)
+    assert t_stop - t_start == pytest.approx(cfg.min_gait_time)
+
+
 @pytest.mark.parametrize(
     "case",
     [
         dict(quality_rate=10 * DELTA),
         dict(quality_rate=0.0, normal_force=[1.5, 1.5, 1.5, 1.5], in_contact=[0, 0, 0, 0]),
-        dict(quality_rate=0.0, normal_force=np.full(4, 0.2)),  # < gait_normal_force / 2
+        dict(quality_rate=0.0, normal_force=np.full(4, 0.15)),  # < FIRM_CONTACT_FORCE
     ],
     ids=["still_improving", "finger_in_the_air", "finger_touching_lightly"],
 )
@@ -295,6 +310,36 @@ def test_a_sustained_small_rate_ends_the_gait_after_stop_window(hand, p_TC):
     t_stop = _run_until_mode(dut, context, cfg, HOLD)
     assert t_stop - t_small == pytest.approx(cfg.stop_window, abs=1.5 * cfg.period)
     assert t_small - t_start < cfg.max_gait_time
+
+
+def test_a_rate_fallen_to_a_small_fraction_of_the_gaits_peak_ends_it(hand, p_TC):
+    """Q̇ far above δ but below quality_rate_stop_fraction of the gait's own peak for a whole
+    stop_window ends the gait; above that fraction it does not; each gait has its own peak."""
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY, min_gait_time=0.02, stop_window=0.1)
+    peak = 1000 * DELTA
+    fraction = cfg.quality_rate_stop_fraction
+    assert fraction > 0.0 and fraction * peak > 10 * DELTA
+
+    def gait(rates):
+        """Runs one gait: ``rates`` a list of (Q̇, seconds); returns the time it ended."""
+        _run_until_mode(dut, context, cfg, GAIT)
+        for rate, seconds in rates:
+            _set(dut, context, quality_rate=rate)
+            for _ in range(round(seconds / cfg.period)):
+                _tick(dut, context, cfg.period)
+                if _out(dut, context, "mode") != GAIT:
+                    return context.get_time()
+        return None
+
+    # Above the fraction of the peak: the gait goes on.
+    assert gait([(peak, 0.1), (1.5 * fraction * peak, 0.5)]) is None
+    # Below it for stop_window: the gait ends, stop_window after the fall.
+    t_fall = context.get_time()
+    t_end = gait([(0.5 * fraction * peak, 1.0)])
+    assert t_end - t_fall == pytest.approx(cfg.stop_window, abs=2.5 * cfg.period)
+    # The next gait's peak is its own: the same small Q̇ is its peak and does not end it.
+    _set(dut, context, quality_rate=0.5 * fraction * peak)
+    assert gait([(0.5 * fraction * peak, 0.5)]) is None
 
 
 @pytest.mark.parametrize(

@@ -61,6 +61,8 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["plant.discrete_contact_approximation=fast"], "plant.discrete_contact_approximation"),
     (["controller.Kv=[1, 1]"], "controller.Kv"),
     (["controller.pyramid_edges=2"], "controller.pyramid_edges"),
+    (["controller.sigma_brake=0.001"], "controller.sigma_brake"),
+    (["controller.quality_rate_stop_fraction=1"], "controller.quality_rate_stop_fraction"),
     (["actuator.time_constant=-1"], "actuator.time_constant"),
     (["task.lift=-0.01"], "task.lift"),
 ])

@@ -29,8 +29,9 @@ _FINGER = 3
 _STATE_SIZE = 4
 
 # The clearance rows of LP (8) (FingerGaitPlanner._clearance) let a fingertip approach another at
-# most as fast as it can still brake at this deceleration (m/s²) before the clearance. (8d) limits
-# the joints to σ / T_s = 1.5 rad/s², ~0.1 m/s² at the fingertip: half of it leaves the LP room.
+# most as fast as it can still brake at this deceleration (m/s²) before the clearance. It was
+# set when (8d) limited the joints to 1.5 rad/s² (σ 0.003), ~0.1 m/s² at the fingertip: half of
+# it left the LP room; σ and σ_brake now allow more, and it was kept as measured.
 # (A barrier of 0.1 s time constant asked for more: the LP turned infeasible and the failed
 # ticks' ramp, at σ per tick, carried the fingertip into its neighbour — measured.)
 _CLEARANCE_BRAKING = 0.05
@@ -79,6 +80,8 @@ class FingerGaitPlanner(LeafSystem):
       towards the centroid of the other three contact points — inferred from the hand alone;
     - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
       q̇_prev is the previous tick's command of the *same* finger (zeros after I_b changed).
+      With ``config.sigma_brake`` > 0 (an extension) a joint slows towards rest by up to that
+      much per tick (``GaitLp.solve``).
       With ``config.finger_clearance`` > 0 (an extension) LP (8) also has clearance rows that
       keep the fingertip from closing on the other fingertips (``_clearance``).
       On failure the finger does not keep its last velocity: q̇_des moves from q̇_prev
@@ -270,7 +273,8 @@ class FingerGaitPlanner(LeafSystem):
         if touching:
             clearance = self._clearance(k, v) if cfg.finger_clearance > 0.0 else None
             sol = self._lp.solve(
-                g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma, clearance)
+                g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma, clearance,
+                cfg.sigma_brake)
             failed = not sol.success
             qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
         else:

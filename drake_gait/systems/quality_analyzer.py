@@ -78,8 +78,13 @@ class GraspQualityAnalyzer(LeafSystem):
       rad within 0.15 s in 7.9 % of such gaits, against 0.4–1.5 % below 8 N (measured over
       the headline campaign's 2298 gaits).
     - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
-      optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) or NaN (no plan), and the
-      gaiting fingertip is back in contact with at least half of ``config.gait_normal_force``.
+      optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) — or below
+      ``config.quality_rate_stop_fraction`` of the gait's peak Q̇ so far (an extension) — or
+      NaN (no plan), each for ``config.stop_window``, and the
+      gaiting fingertip is back in firm contact (``firm_contact_force``, as for a gait's
+      start). Not ``config.gait_normal_force``: (9)'s force term is proportional, so the
+      fingertip settles below its f_des (0.27–0.30 N of 0.6 on the paper's cylinder), and
+      when the end waited for half of f_des a gait spent up to 0.3 s there with Q̇ = 0.
 
     Hysteresis is by dwell time only: every mode lasts at least its minimum time, so however Q
     or Q̇ hover around their thresholds the mode changes at most once per
@@ -150,7 +155,10 @@ class GraspQualityAnalyzer(LeafSystem):
         self._t_mode = self.DeclareDiscreteState([0.0])
         """The time the current mode began (s)."""
         self._t_gain = self.DeclareDiscreteState([0.0])
-        """The last time the gaiting finger's Q̇ was at least δ (s): see stop_window."""
+        """The last time the gaiting finger's Q̇ was at least its stop threshold (s): see
+        stop_window."""
+        self._peak_rate = self.DeclareDiscreteState([0.0])
+        """The largest Q̇ of the running gait so far: see quality_rate_stop_fraction."""
         self._quality = self.DeclareDiscreteState(np.full(3, np.nan))
         """[Q_h, Q_o, Q] of the last tick."""
         self._faults = self.DeclareDiscreteState([0.0])
@@ -230,23 +238,30 @@ class GraspQualityAnalyzer(LeafSystem):
                     else:
                         self._start_gait(discrete_state, k, t)
             else:
-                # Q̇ < δ must hold for a whole stop_window: a single tick's dip (the LP's
-                # vertex switching, a tactile blip) does not end a gait that still gains.
+                # Q̇ below its threshold (δ, or the fraction of the gait's peak) must hold for a
+                # whole stop_window: a single tick's dip (the LP's vertex switching, a tactile
+                # blip) does not end a gait that still gains.
                 t_gain = xd.get_vector(self._t_gain).GetAtIndex(0)
-                if not (math.isnan(rate) or rate < cfg.quality_rate_stop):
+                peak = xd.get_vector(self._peak_rate).GetAtIndex(0)
+                if rate > peak:
+                    peak = rate
+                    discrete_state.get_mutable_vector(self._peak_rate).SetAtIndex(0, rate)
+                stop = max(cfg.quality_rate_stop, cfg.quality_rate_stop_fraction * peak)
+                if not (math.isnan(rate) or rate < stop):
                     t_gain = t
                     discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
                 no_gain = t - t_gain >= cfg.stop_window - _TIME_TOL
                 # The LP's Q̇ can stay above δ for long while the three holding fingers keep
                 # losing range; a gait also hands back after max_gait_time.
                 done = no_gain or dwell >= cfg.max_gait_time - _TIME_TOL
-                back = in_contact[k] > 0.5 and f_n[k] >= 0.5 * cfg.gait_normal_force
+                back = in_contact[k] > 0.5 and f_n[k] >= self._firm_contact_force
                 if dwell >= cfg.min_gait_time - _TIME_TOL and done and back:
                     self._set_mode(discrete_state, HOLD, -1, t)
 
     def _start_gait(self, discrete_state, k: int, t: float) -> None:
         self._set_mode(discrete_state, GAIT, k, t)
         discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
+        discrete_state.get_mutable_vector(self._peak_rate).SetAtIndex(0, 0.0)
         discrete_state.get_mutable_vector(self._release).SetFromVector(_NO_RELEASE)
 
     def _set_mode(self, discrete_state, mode: int, breaking: int, t: float) -> None:
