@@ -122,11 +122,14 @@ class ControllerConfig:
     gait of the paper's cylinder took 1.8 s, and its position error grew from ~2 mm to ~10 mm
     over the run (the mean over 6 s windows), off in a direction that turned with each gait
     and was not taken back in the holds between: the force QP asked for 2–3.6 N sideways
-    while the object stayed put, its fingers straightened (J3 near 0°) by then. With σ 0.006,
-    |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait takes 1.2 s and the error stays at 2–3 mm (at
-    most 5.9 mm, 0.019 rad; σ 0.006 alone: 10.0 mm — measured). Each relocation still ends
-    at ``finger_clearance`` from the neighbour that gaits next (README, Status), so a faster
-    gait moves its fingertip back less (33° round the object against 47°) but more often."""
+    while the object stayed put, its fingers straightened (J3 near 0°) by then: a finger at
+    full reach holds its contact by friction, a tether the QP knows nothing of, and when it
+    lifts off the object jumps ~15 mm. With σ 0.006, |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait
+    takes 1.2 s and the error stays at 2–3 mm (at most 5.9 mm, 0.019 rad; σ 0.006 alone:
+    10.0 mm; with ``quality_rate_stop_fraction`` as well, 7.0 mm, 0.017 rad — measured).
+    Each relocation still ends at ``finger_clearance`` from the neighbour that gaits next
+    (README, Status), so a faster gait moves its fingertip back less (33° round the object
+    against 47°) but more often."""
     sigma_brake: float = 0.024
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
     per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
