@@ -107,8 +107,9 @@ class ControllerConfig:
     against 2–5 % otherwise. With 0.05 the trial dropped at 34.7 s that way (0040)
     holds (24 gaits of 1.07 s against 18 of 1.59 s; J3 never below 5°) — measured."""
     stop_window: float = 0.02
-    """How long (s) Q̇ < δ must hold before a gait ends: hysteresis against the LP's dips of a
-    tick or two. Each of its samples is a gait sample with Q̇ ≤ 0, which the paper's Fig. 8
+    """How long (s) Q̇ below its stop threshold (δ, or ``quality_rate_stop_fraction`` of the
+    gait's peak) must hold before a gait ends: hysteresis against the LP's dips of a
+    tick or two. Under δ each of its samples is a gait sample with Q̇ ≤ 0, which the paper's Fig. 8
     (Q̇ > 0 through a relocation) counts against. At 0.1 s, 82–94 % of the eval's gait
     samples had Q̇ > 0, nearly all the others inside the window, and dips of 0.02 s or more
     mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median

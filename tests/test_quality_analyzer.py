@@ -321,7 +321,8 @@ def test_a_rate_fallen_to_a_small_fraction_of_the_gaits_peak_ends_it(hand, p_TC)
     assert fraction > 0.0 and fraction * peak > 10 * DELTA
 
     def gait(rates):
-        """Runs one gait: ``rates`` a list of (Q̇, seconds); returns the time it ended."""
+        """Ticks into a gait (or on in the running one) with ``rates``, a list of (Q̇,
+        seconds); returns the time the gait ended, None if it still runs."""
         _run_until_mode(dut, context, cfg, GAIT)
         for rate, seconds in rates:
             _set(dut, context, quality_rate=rate)
