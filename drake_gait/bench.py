@@ -125,7 +125,8 @@ def micro_benchmarks(n: int = 2000) -> dict:
     context, state = _fixed_context(planner, q, in_contact=np.ones(N_FINGERS),
                                     normal_force=[0.4, 1.5, 1.5, 1.5], p_TC=p_TC,
                                     breaking_finger=[0.0],
-                                    V_WOd=SpatialVelocity(w=omega, v=np.zeros(3)))
+                                    V_WOd=SpatialVelocity(w=omega, v=np.zeros(3)),
+                                    X_WO=RigidTransform())
     # A few ticks of memory, so that (8d)'s box is away from zero.
     for _ in range(10):
         context.SetDiscreteState(planner.EvalUniquePeriodicDiscreteUpdate(context))

@@ -141,6 +141,7 @@ def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged):
     for name in ("X_WOd", "V_WOd", "A_WOd"):
         builder.Connect(desired.GetOutputPort(name), manipulation.GetInputPort(name))
     builder.Connect(desired.GetOutputPort("V_WOd"), planner.GetInputPort("V_WOd"))
+    builder.Connect(tracker.GetOutputPort("X_WO"), planner.GetInputPort("X_WO"))
     builder.Connect(planner.GetOutputPort("tau"), mux.GetInputPort("planner_tau"))
     builder.Connect(manipulation.GetOutputPort("tau"), mux.GetInputPort("manipulation_tau"))
     builder.Connect(mux.GetOutputPort("tau_cmd"), pid.GetInputPort("tau_cmd"))

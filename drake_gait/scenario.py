@@ -145,8 +145,9 @@ class ControllerConfig:
     ``max_normal_gap`` 3.4, 8 of the same 8 runs made a full turn undropped (0.005: 6, 0.015: 6;
     neither extension: 2 — measured)."""
     keep_grasp_plane: bool = True
-    """Extension of (8): the gaiting fingertip also moves parallel to the plane of the three
-    holding contacts (FingerGaitPlanner explains why); false is the paper's LP exactly."""
+    """Extension of (8): the gaiting fingertip also moves parallel to the grasp plane, square to
+    the tracked object's z axis (FingerGaitPlanner explains why); false is the paper's LP
+    exactly."""
     min_gait_time: float = 0.1
     """Hysteresis: a gait lasts at least this long (s) before it may end..."""
     min_hold_time: float = 0.2
@@ -195,41 +196,49 @@ class ControllerConfig:
     gait_normal_force: float = 0.6
     """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
     grasp_plane_stiffness: float = 100.0
-    """Extension of (9) (N/m): a spring pulls the gaiting fingertip back onto the plane of the
-    three holding contacts (FingerGaitPlanner); 0 is the paper's law. LP (8) plans no motion off
-    that plane (``keep_grasp_plane``), but (9)'s soft K_v does not hold the finger to the plan
-    against the turning object's friction: on the paper's cylinder a fingertip planned to rise
-    at 0.4 mm/s rose at 7 mm/s, and the contacts climbed 50 mm in 32 gaits, to the cylinder's
-    top edge, where it was dropped at 58.5 s. With 100 they stayed within 10 mm of their start
-    and the cylinder was held all 66 s (13.2 rad); 300 drew them 12 mm down instead. ``drake-gait
-    eval`` passed 4 of its 12 runs against 2, and held 8 of its 11 runs with gaits against 7
-    (measured)."""
+    """Extension of (9) (N/m): a spring pulls the gaiting fingertip back onto the grasp plane,
+    square to the tracked object's z axis at the height, in the object's frame, of the three
+    holding contacts at the first gait (FingerGaitPlanner); 0 is the paper's law. LP (8) plans
+    no motion off that plane (``keep_grasp_plane``), but (9)'s soft K_v does not hold the finger
+    to the plan against the turning object's friction: on the paper's cylinder a fingertip
+    planned to rise at 0.4 mm/s rose at 7 mm/s, and the contacts climbed 50 mm in 32 gaits, to
+    the cylinder's top edge, where it was dropped at 58.5 s. With 100 they stayed within 10 mm of
+    their start and the cylinder was held all 66 s (13.2 rad); 300 drew them 12 mm down instead
+    (measured, with the plane through the three holding contacts: it rose 2–4 mm with each
+    gait, and the grasp still climbed 20 mm in 66 s; anchored in the object's frame it settles
+    4–5 mm above where it began, on the cylinder and the ellipsoid alike)."""
 
     # Manipulation controller: impedance (11) and the force QP (12).
-    K: list[float] = dc.field(default_factory=lambda: [200.0, 200.0, 200.0, 10.0, 10.0, 2.5])
-    """K^d of (11). §6.2 has 50 N/m on the force rows (the torque rows are the paper's). At 50
-    the gaits and pushes moved the object 2–5 cm off its desired position (the headline
-    campaign's median held trial: 24 mm at most) and most drops began from such an off-centre
-    grasp. At 200 the same campaign succeeded in 96 of its 100 trials against 81 and
-    dropped 2 against 10, and the paper's cylinder tracked the yaw command within 0.02 rad for
-    60 s and was held all 66 s (dropped at 47.9 s at 50) — measured, both with the 0.1 s
-    ``stop_window`` of the time."""
-    B: list[float] = dc.field(default_factory=lambda: [10.0, 10.0, 10.0, 0.1, 0.1, 0.025])
-    """B^d of (11): §6.2's 5 on the force rows doubled with K^d's fourfold, which keeps the
-    paper's damping ratio (B / (2 sqrt(K M^d)) = 0.5 for its 0.5 kg objects)."""
+    K: list[float] = dc.field(default_factory=lambda: [600.0, 600.0, 600.0, 10.0, 10.0, 5.0])
+    """K^d of (11). §6.2's is 50 diag(1, 1, 1, 0.2, 0.2, 0.05); roll and pitch are the paper's.
+    A push or a relocating fingertip moves the object by about its force over K^d: at 50 the
+    gaits and pushes moved it 2–5 cm and most drops began from such an off-centre grasp (200
+    took the headline campaign from 81 to 96 of 100). At 200 a 2 N push still moved the paper's
+    object 11.6 mm, a 5 N push 22–23 mm, and each early relocation 3–6 mm (the cylinder: 7.0 mm
+    at most); at 600, 2.9–4.0 mm, 8.4–8.5 mm and 2.3 mm at most (``drake-gait eval``, measured).
+    Yaw is twice the paper's: at 2.5 N·m/rad the ellipsoid's yaw lagged 0.020 rad in its first
+    relocations, at 5 0.011 (measured; the target is 0.02)."""
+    B: list[float] = dc.field(default_factory=lambda: [30.0, 30.0, 30.0, 0.1, 0.1, 0.05])
+    """B^d of (11). §6.2's is 5 diag(1, 1, 1, 0.02, 0.02, 0.005); roll and pitch are the
+    paper's, yaw is doubled with K^d's, and the force rows give a damping ratio B / (2 sqrt(K
+    M^d)) of 0.87 for the paper's 0.5 kg object (§6.2's is 0.5): a push is taken in without
+    overshoot."""
     I: list[float] = dc.field(  # noqa: E741 (the paper's I^d)
-        default_factory=lambda: [150.0, 150.0, 150.0, 1.0, 1.0, 0.25])
+        default_factory=lambda: [600.0, 600.0, 600.0, 1.0, 1.0, 0.25])
     """I^d of (11). §6.2 has 50 on the force rows; with 50 (and §6.2's K^d) this hand's lift still
-    lagged 1.3 mm 3 s after it ended (cylinder, no gaits, measured), with 150 it is within 0.6
-    mm (and with K^d 200 within 1 mm of a 25 % mass error: tests/test_closed_loop.py)."""
+    lagged 1.3 mm 3 s after it ended (cylinder, no gaits, measured). I^d / K^d = 1/s takes in a
+    mass error or a push's steady part within about a second (tests/test_closed_loop.py)."""
     integral_limit: list[float] = dc.field(
         default_factory=lambda: [5.0, 5.0, 5.0, 0.05, 0.05, 0.05])
     """Anti-windup: |I^d ∫e| is clamped per component (N, N·m)."""
     error_limit: list[float] = dc.field(
-        default_factory=lambda: [0.05, 0.05, 0.05, 0.03, 0.03, 0.03])
+        default_factory=lambda: [0.05, 0.05, 0.05, 0.03, 0.03, 0.015])
     """The pose error (m, rad) is saturated here before (11): a stalled command asks for a
     bounded wrench (a yaw error beyond its limit is taken in on SO(3), unwrapped:
-    ``impedance.saturate_error``)."""
+    ``impedance.saturate_error``). Yaw's is half the others', so that K^d's doubled yaw row asks
+    a stalled turn for no more torque than before: with 0.03, the stalled hand's straight
+    fingers squeezed the cylinder with 6 N and pushed it up 5.4 mm; with 0.015, 3 N and 0.6 mm
+    (0.6 rad/s, no gaits: tests/test_closed_loop.py; measured)."""
     alpha: list[float] = dc.field(default_factory=lambda: [0.01, 0.01, 1000.0])
     """α1, α2, α3 of (12a)."""
     friction: float = 0.5

@@ -40,14 +40,14 @@ HEAVY = ["controller.gaits=false", "object.mass=0.625", "controller.object_mass=
 
 
 def test_integral_term_removes_the_height_error_of_a_mass_error_within_3_s(tmp_path):
-    """The steady-state height error that the wrong weight feed-forward leaves (0.123 kg·g over
-    K^d, 6 mm) is removed by the integral term of (11) within 3 s of the lift; without the
+    """The steady-state height error that the wrong weight feed-forward leaves (0.125 kg·g over
+    K^d, 2 mm) is removed by the integral term of (11) within 3 s of the lift; without the
     integral term it stays."""
     with_integral = _run(tmp_path / "I", "cylinder.yaml", HEAVY)
     assert _height_error(with_integral, 3.9).max() < 1e-3
     without = _run(tmp_path / "no_I", "cylinder.yaml",
                    [*HEAVY, f"controller.I=[0, 0, 0, {', '.join(map(str, CONFIG.I[3:]))}]"])
-    assert _height_error(without, 3.9).min() > 3e-3
+    assert _height_error(without, 3.9).min() > 0.75 * 0.125 * 9.81 / CONFIG.K[2]
 
 
 def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
@@ -60,9 +60,10 @@ def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
         "disturbance=[{start: 1.2, end: 6.2, force: [2.0, 0.0, 0.0]}]"])
     error = position_error(log["object_pose"], log["object_pose_desired"])
     t = log["t"]
-    assert error[(t >= 1.2) & (t < 6.2)].max() > 4e-3  # the push did move it
+    moved = 0.75 * 2.0 / CONFIG.K[0]  # most of the push over K^d (2.5 mm)
+    assert error[(t >= 1.2) & (t < 6.2)].max() > moved  # the push did move it
     assert error[(t >= 5.7) & (t < 6.2)].max() < 2e-3
-    assert error[(t >= 6.2) & (t < 7.0)].max() > 4e-3  # and so did its end
+    assert error[(t >= 6.2) & (t < 7.0)].max() > moved  # and so did its end
     assert error[t >= 9.0].max() < 2e-3
 
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.math import SpatialVelocity
 
 from drake_gait import quality
@@ -16,7 +17,7 @@ TOL = 1e-9
 F_ACT = 0.3  # the gaiting fingertip's normal force: below f_des = 0.5 N
 
 
-def _make(hand, p_TC, breaking_finger=0, v=None, **config):
+def _make(hand, p_TC, breaking_finger=0, v=None, X_WO=None, **config):
     """The planner and its context, finger ``breaking_finger`` gaiting on the cylinder.
 
     Without the clearance rows unless asked: BENCH_POSTURE's fingertips sit 2 cm apart (a thin
@@ -37,6 +38,7 @@ def _make(hand, p_TC, breaking_finger=0, v=None, **config):
         breaking_finger=breaking_finger,
     )
     dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity.Zero())
+    dut.GetInputPort("X_WO").FixValue(context, RigidTransform() if X_WO is None else X_WO)
     return dut, context, cfg
 
 
@@ -286,52 +288,80 @@ def test_changing_breaking_finger_resets_qdot_prev(hand, p_TC):
     np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
 
 
-def test_grasp_plane_keeps_the_fingertip_parallel_to_the_holding_contacts(hand, p_TC):
-    dut, context, cfg = _make(hand, p_TC)
+def test_grasp_plane_keeps_the_fingertip_parallel_to_the_objects_xy_plane(hand, p_TC):
+    """The LP's grasp-plane row: the fingertip moves square to the tracked object's z axis
+    (tilted here, so that neither the world's z nor the holding contacts' plane would do)."""
+    X_WO = RigidTransform(RollPitchYaw(0.1, -0.05, 0.3), [0.0, 0.0, 0.01])
+    dut, context, cfg = _make(hand, p_TC, X_WO=X_WO)
     assert cfg.keep_grasp_plane
     for _ in range(20):
         _tick(dut, context, cfg.period)
     qdot_des = _out(dut, context, "qdot_des")
     assert np.abs(qdot_des).max() > 0.01  # it moves
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
-    from drake_gait.systems.quality_analyzer import contact_points
-
-    hand.update(BENCH_POSTURE)
-    p_W, _ = contact_points(hand, p_TC, np.ones(4))
-    p1, p2, p3 = p_W[1:]
-    n_plane = np.cross(p2 - p1, p3 - p1)
     v = J @ qdot_des
     assert abs(n @ v) <= 1e-9 * np.linalg.norm(v)  # (8c)
-    assert abs(n_plane @ v) <= 1e-9 * np.linalg.norm(v) * np.linalg.norm(n_plane)
+    assert abs(X_WO.rotation().matrix()[:, 2] @ v) <= 1e-9 * np.linalg.norm(v)
 
 
-def test_grasp_plane_spring_pulls_the_fingertip_back_onto_the_plane(hand):
-    """Finger 0 raised off the plane of the other three contacts: the extension of (9) adds
-    −k d Jᵀ n_p to its torque, a fingertip force back towards the plane."""
+def _opened(hand, opened):
+    """q with the J1 of each finger in ``opened`` opened by 0.15 rad (its fingertip drops),
+    its p_TC, finger 0's fingertip Jacobian and the four contact points in W."""
     from drake_gait.bench import tactile_toward_axis
     from drake_gait.systems.quality_analyzer import contact_points
 
     q = BENCH_POSTURE.copy()
-    q[0] -= 0.15  # J1 of finger 0 opened: its fingertip rises above the others
+    q[[3 * k for k in opened]] -= 0.15
     p_TC = tactile_toward_axis(hand, q)
     hand.update(q)
     p_W, _ = contact_points(hand, p_TC, np.ones(4))
-    n_p = np.cross(p_W[2] - p_W[1], p_W[3] - p_W[1])
-    n_p /= np.linalg.norm(n_p)
-    d = n_p @ (p_W[0] - p_W[1])
-    assert abs(d) > 0.003  # the premise: several millimetres off the plane
-    J = hand.jacobian(0, p_TC[:3])
+    return q, p_TC, hand.jacobian(0, p_TC[:3]), p_W
 
-    tau = {}
-    for k in (0.0, 150.0):
-        dut, context, _ = _make(hand, p_TC, grasp_plane_stiffness=k)
-        _set(dut, context, hand_state=np.concatenate([q, np.zeros(12)]))
-        tau[k] = _out(dut, context, "tau")
-    spring = tau[150.0] - tau[0.0]
-    np.testing.assert_allclose(spring[:3], -150.0 * d * (J.T @ n_p), rtol=1e-9, atol=1e-15)
+
+def _spring_torque(hand, p_TC, inputs, ticks=0):
+    """The grasp-plane spring's torque on finger 0 (tau at stiffness 150 less tau at 0),
+    after ``ticks`` ticks at BENCH_POSTURE and then the ``inputs`` fixed."""
+    tau = []
+    for k in (150.0, 0.0):
+        dut, context, cfg = _make(hand, p_TC, grasp_plane_stiffness=k)
+        for _ in range(ticks):
+            _tick(dut, context, cfg.period)
+        for name, value in inputs.items():
+            dut.GetInputPort(name).FixValue(context, value)
+        tau.append(_out(dut, context, "tau"))
+    spring = tau[0] - tau[1]
     assert not spring[3:].any()
-    force = np.linalg.solve(J.T, spring[:3])  # the fingertip force the torque makes
-    assert (force @ n_p) * d < 0.0  # towards the plane
+    return spring[:3]
+
+
+def test_grasp_plane_spring_pulls_the_fingertip_back_to_the_grasps_height(hand):
+    """Finger 0 below the other three contacts: the extension of (9) adds −k d Jᵀ z_O, d the
+    fingertip's height above the grasp plane (the three holding contacts' centroid height, at a
+    gait's first tick), a fingertip force back towards it."""
+    q, p_TC, J, p_W = _opened(hand, [0])
+    d = p_W[0, 2] - p_W[1:, 2].mean()
+    assert d < -0.003  # the premise: several millimetres below
+    spring = _spring_torque(hand, p_TC, {"hand_state": np.concatenate([q, np.zeros(12)])})
+    np.testing.assert_allclose(spring, -150.0 * d * J.T[:, 2], rtol=1e-9, atol=1e-15)
+    force = np.linalg.solve(J.T, spring)  # the fingertip force the torque makes
+    assert force[2] > 0.0  # up, towards the plane
+
+
+def test_grasp_plane_is_kept_in_the_objects_frame_from_the_first_gait_tick(hand, p_TC):
+    """The plane's height is set at the gait's first tick and then moves with the tracked
+    object only: a holding contact that moves later does not move it (when the plane ran
+    through the holding contacts, it rose gait by gait and the grasp climbed the object)."""
+    hand.update(BENCH_POSTURE)
+    from drake_gait.systems.quality_analyzer import contact_points
+    h_first = contact_points(hand, p_TC, np.ones(4))[0][1:, 2].mean()
+    q, p_TC_now, J, p_W = _opened(hand, [0, 1])  # finger 1 holds, lower than at the tick
+    assert p_W[1:, 2].mean() - h_first < -1e-3  # the premise
+    lift = 0.004  # and the object is 4 mm higher
+    spring = _spring_torque(hand, p_TC, {
+        "hand_state": np.concatenate([q, np.zeros(12)]), "p_TC": p_TC_now,
+        "X_WO": RigidTransform([0.0, 0.0, lift])}, ticks=1)
+    d = p_W[0, 2] - (h_first + lift)
+    np.testing.assert_allclose(spring, -150.0 * d * J.T[:, 2], rtol=1e-9, atol=1e-15)
 
 
 def test_finger_clearance_keeps_the_fingertip_from_closing_on_the_others(hand, p_TC):

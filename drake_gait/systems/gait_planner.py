@@ -11,11 +11,12 @@ from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_gait import quality
-from drake_gait.gait_lp import GaitLp, cross3, orthonormal_rows
+from drake_gait.gait_lp import GaitLp, orthonormal_rows
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.quality_analyzer import contact_points
@@ -50,6 +51,8 @@ class PlannerTick(NamedTuple):
     """The gaiting finger I_b, −1 when idle."""
     failed: bool
     """The LP (8) failed (or an input was not finite) this tick."""
+    grasp_height: float = np.nan
+    """The grasp plane's height above the tracked object's origin (m); NaN when idle."""
 
 
 def _idle_tick() -> PlannerTick:
@@ -92,15 +95,17 @@ class FingerGaitPlanner(LeafSystem):
       paper's (9) has no gravity term, but its §5 torque τ = J_hᵀ f* + N(q) has, and (9)
       replaces that torque for finger I_b; without N_Ib the finger would sag by N/K_v.
       With ``config.grasp_plane_stiffness`` > 0 (an extension) also −k d Jᵀ n_p: a spring that
-      pulls the fingertip back onto the plane of the three holding contacts (unit normal n_p,
-      d the fingertip's signed distance from it).
+      pulls the fingertip back onto the grasp plane (``_grasp_plane``: square to the tracked
+      object's z axis n_p, at the height the first gait found the grasp at; d the fingertip's
+      signed distance from it).
 
     With I_b < 0 (all four hold) τ = 0, q̇_des = 0 and Q̇ = NaN. A non-finite input while
     gaiting counts as a failure: τ = 0, q̇_des ramps towards zero, Q̇ = NaN.
 
-    The periodic update (every ``config.period``) stores q̇_des, I_b and the failure
-    count; the outputs are computed from the inputs and that memory, so they serve the plant
-    at every step between two ticks without moving q̇_prev more than once per tick.
+    The periodic update (every ``config.period``) stores q̇_des, I_b, the failure count and
+    (once, at the first gait) the grasp plane's height; the outputs are computed from the
+    inputs and that memory, so they serve the plant at every step between two ticks without
+    moving q̇_prev more than once per tick.
 
     .. pydrake_system::
 
@@ -112,6 +117,7 @@ class FingerGaitPlanner(LeafSystem):
         - p_TC
         - breaking_finger
         - V_WOd
+        - X_WO
         output_ports:
         - tau
         - qdot_des
@@ -122,7 +128,8 @@ class FingerGaitPlanner(LeafSystem):
     Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
     ``p_TC`` (12) the tactile contact locations in the fingertip frames; ``breaking_finger``
     (1) I_b from the analyzer, −1 when none; ``V_WOd`` the desired spatial velocity of the
-    object (the task's command, read only for ``config.turn_lead_time``). ``tau`` (12) N·m;
+    object (the task's command, read only for ``config.turn_lead_time``); ``X_WO`` the tracked
+    object pose (read only for the grasp plane). ``tau`` (12) N·m;
     ``qdot_des`` (3) rad/s; ``quality_rate`` (1) g·q̇_des; ``last_quality_rate`` (1) the Q̇ of
     the last tick, held until the next (what a log should record: the value the analyzer acted
     on, without planning again at the logger's time); ``lp_failures`` (1) failed ticks so far.
@@ -146,11 +153,13 @@ class FingerGaitPlanner(LeafSystem):
         self._breaking_finger = self.DeclareVectorInputPort("breaking_finger", 1)
         self._V_WOd = self.DeclareAbstractInputPort(
             "V_WOd", AbstractValue.Make(SpatialVelocity.Zero()))
+        self._X_WO = self.DeclareAbstractInputPort("X_WO", AbstractValue.Make(RigidTransform()))
 
         x0 = np.zeros(_STATE_SIZE)
         x0[_FINGER] = -1.0
         self._state_index = self.DeclareDiscreteState(BasicVector(x0))
         self._last_rate = self.DeclareDiscreteState([np.nan])
+        self._grasp_height = self.DeclareDiscreteState([np.nan])
         self._failures = self.DeclareDiscreteState([0.0])
         self._tick = self.DeclareCacheEntry(
             description="planner_tick",
@@ -257,11 +266,11 @@ class FingerGaitPlanner(LeafSystem):
             n = toward / max(np.linalg.norm(toward), 1e-12)
         a = J.T @ n
         rows = a[None, :]
-        n_plane = cross3(p_static[1] - p_static[0], p_static[2] - p_static[0])
+        n_plane, grasp_height = self._grasp_plane(context, p_static)
         if cfg.keep_grasp_plane:
-            # Extension: the fingertip also moves parallel to the plane of the three holding
-            # contacts. Q_o (2) sees only the projection onto that plane, so without this row
-            # the LP's vertex drifts the fingertip along the plane's normal (down the cylinder,
+            # Extension: the fingertip also moves parallel to the grasp plane. Q_o (2) sees only
+            # the projection onto the holding contacts' plane (near the grasp plane), so without
+            # this row the LP's vertex drifts the fingertip along its normal (down the cylinder,
             # ~8 mm per gait, measured) until the finger runs out of reach.
             rows = np.vstack([a, J.T @ n_plane])
         # (8d) is measured from the previous command projected onto this tick's constraints:
@@ -296,17 +305,32 @@ class FingerGaitPlanner(LeafSystem):
         tau[s] = (
             self._Kv * (qdot_des - v[s]) + self._Kf * a * f_error + hand.gravity_compensation()[s]
         )
-        plane_norm = np.sqrt(n_plane @ n_plane)
-        if cfg.grasp_plane_stiffness > 0.0 and plane_norm > 0.0:
+        if cfg.grasp_plane_stiffness > 0.0:
             # Extension of (9): a spring along the plane's normal pulls the fingertip back onto
-            # the plane of the three holding contacts. The velocity row above plans no motion
-            # off the plane, but (9)'s soft K_v does not hold the finger to the plan: friction
-            # from the turning object pushed the fingertip up the cylinder by up to 16 mm in a
-            # gait, and the grasp climbed to the cylinder's top edge in 58 s (measured).
-            n_hat = n_plane / plane_norm
-            offset = n_hat @ (p_W[k] - p_static[0])
-            tau[s] -= cfg.grasp_plane_stiffness * offset * (J.T @ n_hat)
-        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed)
+            # the grasp plane. The velocity row above plans no motion off the plane, but (9)'s
+            # soft K_v does not hold the finger to the plan: friction from the turning object
+            # pushed the fingertip up the cylinder by up to 16 mm in a gait, and the grasp
+            # climbed to the cylinder's top edge in 58 s (measured).
+            offset = n_plane @ (p_W[k] - self._X_WO.Eval(context).translation()) - grasp_height
+            tau[s] -= cfg.grasp_plane_stiffness * offset * (J.T @ n_plane)
+        return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed, grasp_height)
+
+    def _grasp_plane(self, context, p_static) -> tuple[np.ndarray, float]:
+        """The grasp plane: its unit normal in W, the tracked object's z axis, and its height
+        above the object's origin, that of the three holding contacts' centroid at the first
+        gait's first tick, kept from then on.
+
+        Anchored in the object's frame, the plane does not move with the fingertips. (Through
+        the three holding contacts themselves, it rose with each gaiting fingertip's small lead
+        above it, 2–4 mm a gait, and the grasp climbed: 20 mm by 50 s on the paper's cylinder,
+        15 mm by 45 s on its ellipsoid, whose 3-D curvature then tilts the contact normals
+        down and the holding fingers squeezed at their 2 N·m limits and slipped — measured.)"""
+        X_WO = self._X_WO.Eval(context)
+        normal = X_WO.rotation().matrix()[:, 2]
+        height = context.get_discrete_state(self._grasp_height).GetAtIndex(0)
+        if not np.isfinite(height):
+            height = float(normal @ (p_static.mean(axis=0) - X_WO.translation()))
+        return normal, height
 
     def _clearance(self, k: int, v: np.ndarray):
         """The clearance rows of LP (8) for gaiting finger k (an extension), or None.
@@ -353,6 +377,9 @@ class FingerGaitPlanner(LeafSystem):
             x[_FINGER] = tick.finger
             discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
             discrete_state.get_mutable_vector(self._last_rate).SetAtIndex(0, tick.quality_rate)
+            if np.isfinite(tick.grasp_height):
+                discrete_state.get_mutable_vector(self._grasp_height).SetAtIndex(
+                    0, tick.grasp_height)
             if tick.failed:
                 failures = context.get_discrete_state(self._failures).GetAtIndex(0)
                 discrete_state.get_mutable_vector(self._failures).SetAtIndex(0, failures + 1.0)
