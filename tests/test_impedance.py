@@ -167,14 +167,16 @@ def test_gains_from_config():
     np.testing.assert_array_equal(gains.B, config.B)
     np.testing.assert_array_equal(gains.I, config.I)
     np.testing.assert_array_equal(gains.integral_limit, config.integral_limit)
-    # The scenario's gains depart from §6.2 on the force rows only (documented in
-    # ControllerConfig.K, B, I): its torque rows are the paper's, and its B^d keeps the paper's
-    # damping ratio B / (2 sqrt(K M^d)) for a 0.5 kg object.
+    # The scenario's gains depart from §6.2 where ControllerConfig.K, B, I document it: the force
+    # rows (a damping ratio B / (2 sqrt(K M^d)) of 0.87 for a 0.5 kg object) and yaw's K^d and
+    # B^d, twice the paper's; roll, pitch and the torque rows of I^d are the paper's.
     defaults, paper = ImpedanceGains.from_config(ControllerConfig()), ImpedanceGains()
-    for name in ("K", "B", "I"):
-        np.testing.assert_array_equal(getattr(defaults, name)[3:], getattr(paper, name)[3:])
-    np.testing.assert_allclose(defaults.B[:3] / np.sqrt(defaults.K[:3] * MASS),
-                               paper.B[:3] / np.sqrt(paper.K[:3] * MASS))
+    for name in ("K", "B"):
+        np.testing.assert_array_equal(getattr(defaults, name)[3:5], getattr(paper, name)[3:5])
+        assert getattr(defaults, name)[5] == 2.0 * getattr(paper, name)[5]
+    np.testing.assert_array_equal(defaults.I[3:], paper.I[3:])
+    np.testing.assert_allclose(defaults.B[:3] / (2.0 * np.sqrt(defaults.K[:3] * MASS)), 0.87,
+                               atol=0.005)
 
 
 def test_velocity_error_is_translational_first():
