@@ -266,7 +266,8 @@ class FingerGaitPlanner(LeafSystem):
             n = toward / max(np.linalg.norm(toward), 1e-12)
         a = J.T @ n
         rows = a[None, :]
-        n_plane, grasp_height = self._grasp_plane(context, p_static)
+        X_WO = self._X_WO.Eval(context)
+        n_plane, grasp_height = self._grasp_plane(context, X_WO, p_static)
         if cfg.keep_grasp_plane:
             # Extension: the fingertip also moves parallel to the grasp plane. Q_o (2) sees only
             # the projection onto the holding contacts' plane (near the grasp plane), so without
@@ -311,11 +312,11 @@ class FingerGaitPlanner(LeafSystem):
             # soft K_v does not hold the finger to the plan: friction from the turning object
             # pushed the fingertip up the cylinder by up to 16 mm in a gait, and the grasp
             # climbed to the cylinder's top edge in 58 s (measured).
-            offset = n_plane @ (p_W[k] - self._X_WO.Eval(context).translation()) - grasp_height
+            offset = n_plane @ (p_W[k] - X_WO.translation()) - grasp_height
             tau[s] -= cfg.grasp_plane_stiffness * offset * (J.T @ n_plane)
         return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed, grasp_height)
 
-    def _grasp_plane(self, context, p_static) -> tuple[np.ndarray, float]:
+    def _grasp_plane(self, context, X_WO, p_static) -> tuple[np.ndarray, float]:
         """The grasp plane: its unit normal in W, the tracked object's z axis, and its height
         above the object's origin, that of the three holding contacts' centroid at the first
         gait's first tick, kept from then on.
@@ -325,7 +326,6 @@ class FingerGaitPlanner(LeafSystem):
         above it, 2–4 mm a gait, and the grasp climbed: 20 mm by 50 s on the paper's cylinder,
         15 mm by 45 s on its ellipsoid, whose 3-D curvature then tilts the contact normals
         down and the holding fingers squeezed at their 2 N·m limits and slipped — measured.)"""
-        X_WO = self._X_WO.Eval(context)
         normal = X_WO.rotation().matrix()[:, 2]
         height = context.get_discrete_state(self._grasp_height).GetAtIndex(0)
         if not np.isfinite(height):
