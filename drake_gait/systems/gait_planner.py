@@ -323,8 +323,8 @@ class FingerGaitPlanner(LeafSystem):
 
         Anchored in the object's frame, the plane does not move with the fingertips. (Through
         the three holding contacts themselves, it rose with each gaiting fingertip's small lead
-        above it, 2–4 mm a gait, and the grasp climbed: 20 mm by 50 s on the paper's cylinder,
-        15 mm by 45 s on its ellipsoid, whose 3-D curvature then tilts the contact normals
+        above it, 2–4 mm a gait, and the grasp climbed: 18–20 mm by 66 s on the paper's
+        cylinder, 21–29 mm on its ellipsoid, whose 3-D curvature then tilts the contact normals
         down and the holding fingers squeezed at their 2 N·m limits and slipped — measured.)"""
         normal = X_WO.rotation().matrix()[:, 2]
         height = context.get_discrete_state(self._grasp_height).GetAtIndex(0)
