@@ -61,9 +61,10 @@ def _placement_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str
     mean = np.degrees(azimuth.mean(axis=1))
     i = int(np.argmax(np.abs(mean)))
     top, k = np.unravel_index(int(np.argmax(height)), height.shape)
+    shown = np.round(mean) + 0.0  # whole degrees; + 0.0 turns a rounded -0 into 0
     return [
         ("grasp carried round from the hand's home (mean of the fingertips)", "—",
-         f"{mean[i]:.0f}° at most ({t[i]:.1f} s), {mean[-1]:.0f}° at the end"),
+         f"{shown[i]:.0f}° at most ({t[i]:.1f} s), {shown[-1]:.0f}° at the end"),
         ("highest fingertip above the object's origin", "—",
          f"{1e3 * height[top, k]:.0f} mm (finger {k}, {t[top]:.1f} s)"),
     ]

@@ -115,10 +115,10 @@ class ControllerConfig:
     mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median
     trial had 98 % (97 of its 100 trials at least 95 %) and it succeeded in 98 trials
     against 96 (2 gained, none lost) — measured."""
-    qdot_max: float = 2.0
+    qdot_max: float = 2.5
     """(8b): |q̇| ≤ qdot_max (rad/s). §6.2 has 1; see ``sigma`` for why the gaits are faster."""
-    sigma: float = 0.006
-    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 3 rad/s² at this period. §6.2 has
+    sigma: float = 0.008
+    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 4 rad/s² at this period. §6.2 has
     0.002 (1 rad/s²). Fast relocations hold the object steadier. With σ 0.003 and |q̇| ≤ 1 a
     gait of the paper's cylinder took 1.8 s, and its position error grew from ~2 mm to ~10 mm
     over the run (the mean over 6 s windows), off in a direction that turned with each gait
@@ -130,14 +130,22 @@ class ControllerConfig:
     10.0 mm; with ``quality_rate_stop_fraction`` as well, 7.0 mm, 0.017 rad — measured).
     Each relocation still ends at ``finger_clearance`` from the neighbour that gaits next
     (README, Status), so a faster gait moves its fingertip back less (33° round the object
-    against 47°) but more often."""
+    against 47°) but more often. With σ 0.008 and |q̇| ≤ 2.5 the wide ellipsoid
+    (``ellipsoid_wide.yaml``) is held to the end, 13.20 rad; at 0.006 and 2 it was dropped at
+    54.7 s, when finger 1 let go while finger 0 was nearly straight (J3 5°) and finger 2 had
+    re-joined 0.3 s before with 1 N, and some finger's J3 was below 5° for 7.9 % of the run
+    (4.3 % now); but the large cylinder (``cylinder_large.yaml``) stalls at 6.53 rad from ~40 s
+    (10.52 rad before): single runs are draws (README, Acceptance). The paper's cylinder and
+    ellipsoid keep 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); on a
+    hand of shorter reach (README, Status) the same step took the ellipsoid's lag from 0.030 to
+    0.011 rad — measured."""
     sigma_brake: float = 0.024
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
     per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
     passed its best contact needs ticks to stop, each with Q̇ < 0: with σ 0.006 and |q̇| ≤ 2
     but no brake, 86.5 % of the paper's cylinder's gait samples had Q̇ > 0 (its Fig. 8
     target is 95 %); with 0.024, 94.3 %, and with the firm-contact end of a gait
-    (``GraspQualityAnalyzer``) as well, 98.6 % (measured)."""
+    (``GraspQualityAnalyzer``) as well, 98.6 % (measured; 99.9 % at σ 0.008 and |q̇| ≤ 2.5)."""
     finger_clearance: float = 0.01
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
     fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
