@@ -214,7 +214,7 @@ class ControllerConfig:
     their start and the cylinder was held all 66 s (13.2 rad); 300 drew them 12 mm down instead
     (measured, with the plane through the three holding contacts: it rose 2–4 mm with each
     gait, and the grasp still climbed 20 mm in 66 s; anchored in the object's frame it settles
-    4–5 mm above where it began, on the cylinder and the ellipsoid alike)."""
+    2.4–3.6 mm above where it began on the cylinder at 50–66 s, 4.0–5.7 mm on the ellipsoid)."""
 
     # Manipulation controller: impedance (11) and the force QP (12).
     K: list[float] = dc.field(default_factory=lambda: [600.0, 600.0, 600.0, 10.0, 10.0, 5.0])
