@@ -72,7 +72,9 @@ class TaskConfig:
 @dc.dataclass
 class ControllerConfig:
     """What the controller believes and how it is tuned: the paper's §6.2 values where it gives
-    them. The same values serve every object (the controller never sees the object's shape)."""
+    them. The same values serve every object (the controller never sees the object's shape).
+    The measurements quoted below were taken on the earlier hand (knuckles 7 cm off the palm's
+    axis, 8.5 cm up, pitched 10°; README, Status) unless they say otherwise."""
 
     gaits: bool = True
     """False runs the manipulation controller alone (the paper's Fig. 5a)."""
@@ -131,12 +133,12 @@ class ControllerConfig:
     Each relocation still ends at ``finger_clearance`` from the neighbour that gaits next
     (README, Status), so a faster gait moves its fingertip back less (33° round the object
     against 47°) but more often. With σ 0.008 and |q̇| ≤ 2.5 the wide ellipsoid
-    (``ellipsoid_wide.yaml``) is held to the end, 13.20 rad; at 0.006 and 2 it was dropped at
+    (``ellipsoid_wide.yaml``) was held to the end, 13.20 rad; at 0.006 and 2 it was dropped at
     54.7 s, when finger 1 let go while finger 0 was nearly straight (J3 5°) and finger 2 had
     re-joined 0.3 s before with 1 N, and some finger's J3 was below 5° for 7.9 % of the run
-    (4.3 % now); but the large cylinder (``cylinder_large.yaml``) stalls at 6.53 rad from ~40 s
-    (10.52 rad before): single runs are draws (README, Acceptance). The paper's cylinder and
-    ellipsoid keep 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); on a
+    (4.3 % then); but the large cylinder (``cylinder_large.yaml``) stalled at 6.53 rad from ~40
+    s (10.52 rad before): single runs are draws (README, Acceptance). The paper's cylinder and
+    ellipsoid kept 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); on a
     hand of shorter reach (README, Status) the same step took the ellipsoid's lag from 0.030 to
     0.011 rad — measured."""
     sigma_brake: float = 0.024

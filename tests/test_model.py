@@ -2,9 +2,13 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JointIndex
 
-from drake_gait.hand import N_FINGERS, HandModel
+from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel
+from drake_gait.quality import hand_manipulability
+from drake_gait.scenario import ObjectConfig
+from drake_gait.world import fingertip_targets, initial_grasp, solve_fingertip_ik
 
 PAPER_LIMITS_DEG = [(-10, 135), (-45, 45), (-10, 170)]
 
@@ -53,7 +57,7 @@ def test_fingertips_are_compliant_hydroelastic_spheres(cylinder_world):
 
 def test_abduction_moves_the_fingertip_tangentially(hand):
     """J2 must turn the fingertip around a vertical object, not only flex it radially."""
-    q = np.radians([67.0, 0.0, 61.0] * 4)  # about the grasp of the paper's cylinder
+    q = np.radians([63.0, 0.0, 74.0] * 4)  # about the grasp of the paper's lifted cylinder
     hand.update(q)
     for k in range(N_FINGERS):
         p = hand.fingertip_positions()[k]
@@ -62,6 +66,29 @@ def test_abduction_moves_the_fingertip_tangentially(hand):
         J2 = hand.jacobian(k)[:, 1]
         assert abs(J2 @ tangential) > 0.05  # m/rad: most of the finger's lever
         assert abs(J2 @ radial) < 1e-6
+
+
+def test_a_turn_without_gaits_runs_out_of_reach_short_of_a_quarter_turn(hand):
+    """The paper's Fig. 5a stalls short of 90°, and so must this hand, from a mid-range grasp.
+    The fingertips of the lifted cylinder's grasp ride a circle round it until IK along that
+    circle fails (the fingers straight); the rolling object turns (R + ρ)/R as far. A closed-loop
+    turn runs ~4° past this static reach (cylinder_no_gaits.yaml), hence the 85°."""
+    r = 0.03
+    obj = ObjectConfig(shape="cylinder", size=[r, 0.10])
+    X_WO = RigidTransform([0.0, 0.0, 0.011])
+    q = initial_grasp(obj, X_WO, hand)
+    assert hand_manipulability(q, hand.q_min, hand.q_max) > -0.01
+    p_OT = [X_WO.inverse() @ p for p in fingertip_targets(obj, X_WO, hand, 0.0)]
+    reach = 0
+    for deg in range(1, 181):
+        R = RotationMatrix.MakeZRotation(np.radians(deg))
+        try:
+            q = solve_fingertip_ik(hand, np.array([X_WO @ (R @ p) for p in p_OT]), q, tol=1e-6)
+        except ValueError:
+            break
+        reach = deg
+    turn = reach * (r + FINGERTIP_RADIUS) / r
+    assert 60 < turn < 85
 
 
 def test_jacobian_matches_finite_differences(hand):
