@@ -138,9 +138,9 @@ class ControllerConfig:
     re-joined 0.3 s before with 1 N, and some finger's J3 was below 5° for 7.9 % of the run
     (4.3 % then); but the large cylinder (``cylinder_large.yaml``) stalled at 6.53 rad from ~40
     s (10.52 rad before): single runs are draws (README, Acceptance). The paper's cylinder and
-    ellipsoid kept 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); on a
-    hand of shorter reach (README, Status) the same step took the ellipsoid's lag from 0.030 to
-    0.011 rad — measured."""
+    ellipsoid kept 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); with the
+    earlier hand's knuckles moved out to 8.5 cm (README, Status) the same step took the
+    ellipsoid's lag from 0.030 to 0.011 rad — measured."""
     sigma_brake: float = 0.024
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
     per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
