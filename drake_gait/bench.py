@@ -12,8 +12,9 @@ period (§6.3). Two kinds of measurement:
   process and scene the plant alone (``build_diagram(..., controller="hold")``: the hand held by
   Drake's implicit joint PD, no Python in the loop), advanced in alternating chunks so that both
   see the same machine load. The ratio of their real-time factors is the controller's overhead.
-  The controller's own tick (analyzer, LP, QP, impedance, mux and the sensing they pull, for one
-  control period) is timed in-process by the run's TickTimer.
+  The controller's own tick (analyzer, LP, QP, impedance, desired motion and mux, for one
+  control period) is timed in-process by the run's TickTimer, and apart from it the simulated
+  sensors (tactile array, tracker) that the tick pulls.
 """
 
 import argparse
@@ -208,7 +209,8 @@ def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION
     """The closed loop and the plant alone on ``scenario``, ``duration`` simulated seconds each,
     advanced in alternating chunks of ``chunk`` s; wall times count AdvanceTo only.
 
-    Returns ``controller_tick_ms`` {median, p99, max, ticks}, ``realtime_factor`` (closed
+    Returns ``controller_tick_ms`` {median, p99, max, ticks} (the controller side alone),
+    ``sensing_tick_ms`` (the simulated sensors the ticks pulled), ``realtime_factor`` (closed
     loop), ``plant_only_realtime_factor``, their ``ratio``, the build times (s) and, so that a
     number is never read off a run that failed, ``held`` and ``gait_count`` of the closed loop.
     """
@@ -235,6 +237,7 @@ def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION
         "time_step_s": scenario.plant.time_step,
         "control_period_s": scenario.controller.period,
         "controller_tick_ms": closed["handles"].timer.summary(),
+        "sensing_tick_ms": closed["handles"].timer.sensing_summary(),
         "realtime_factor": rtf,
         "plant_only_realtime_factor": plant_rtf,
         "ratio": rtf / plant_rtf,
@@ -262,7 +265,7 @@ def format_report(results: dict) -> str:
     for name, r in results["micro"].items():
         lines.append(f"{name:<20}{r['median']:>11.4f}{r['p99']:>10.4f}{r['max']:>10.4f}")
     c = results["closed_loop"]
-    tick = c["controller_tick_ms"]
+    tick, sensing = c["controller_tick_ms"], c["sensing_tick_ms"]
     lines += [
         "",
         f"closed loop, {c['duration_s']:g} s simulated at a {1e3 * c['time_step_s']:g} ms plant "
@@ -270,6 +273,8 @@ def format_report(results: dict) -> str:
         f"({'held' if c['held'] else 'NOT held'}, {c['gait_count']} gaits):",
         f"  controller tick     median {tick['median']:.4f} ms   p99 {tick['p99']:.4f} ms   "
         f"max {tick['max']:.4f} ms   ({tick['ticks']} ticks)",
+        f"  simulated sensors   median {sensing['median']:.4f} ms   p99 {sensing['p99']:.4f} ms "
+        "  inside each tick (not the controller's)",
         f"  real-time factor    closed loop {c['realtime_factor']:.2f}   plant only "
         f"{c['plant_only_realtime_factor']:.2f}   ratio {c['ratio']:.2f}",
         f"  start-up            closed loop {c['closed_loop_build_s']:.2f} s   plant only "

@@ -63,14 +63,15 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     plant = world.plant
 
     s = scenario.sensors
+    timer = None if hold else TickTimer(c.period)
     tactile = builder.AddSystem(TactileSensorArray(
-        plant, s.tactile_force_noise, s.tactile_position_noise, scenario.seed))
+        plant, s.tactile_force_noise, s.tactile_position_noise, scenario.seed, timer))
     builder.Connect(plant.get_contact_results_output_port(),
                     tactile.GetInputPort("contact_results"))
     builder.Connect(plant.get_body_poses_output_port(), tactile.GetInputPort("body_poses"))
-    push = builder.AddSystem(ObjectDisturbance(world.object_body.index(), scenario.disturbance))
-    builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
-    tracker = builder.AddSystem(ObjectTracker(plant, world.object_body, s, scenario.seed))
+    push = builder.AddSystem(ObjectDisturbance(plant, world.object_body, scenario.disturbance))
+    builder.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
+    tracker = builder.AddSystem(ObjectTracker(plant, world.object_body, s, scenario.seed, timer))
     builder.Connect(plant.get_body_poses_output_port(), tracker.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(),
                     tracker.GetInputPort("body_spatial_velocities"))
@@ -85,7 +86,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     if hold:
         handles = _wire_hold(builder, scenario, world, logged)
     else:
-        handles = _wire_paper(builder, scenario, world, tactile, tracker, desired, logged)
+        handles = _wire_paper(builder, scenario, world, tactile, tracker, desired, logged, timer)
 
     loggers = {}
     for name, port in logged.items():
@@ -107,11 +108,10 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     return Handles(builder.Build(), world, tactile, loggers, visualizer, *handles)
 
 
-def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged):
+def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged, timer):
     """The dual-stage controller of the paper, the torque loop and the actuators."""
     plant, c = world.plant, scenario.controller
     hand = HandModel()  # the controller's own model, shared by its systems
-    timer = TickTimer(c.period)
     analyzer = builder.AddSystem(GraspQualityAnalyzer(hand, c, timer, gaits=c.gaits))
     planner = builder.AddSystem(FingerGaitPlanner(hand, c, timer))
     manipulation = builder.AddSystem(

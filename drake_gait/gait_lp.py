@@ -17,7 +17,13 @@ fingertip from running into the other fingertips (FingerGaitPlanner explains the
 soft, through one slack xi at a price M far above any gain in Q̇: (8d) may not allow the
 fingertip to brake as fast as they ask, and the LP then brakes as hard as (8d) allows instead
 of turning infeasible.
-The program is built once; a tick only rewrites coefficients and bounds.
+The program is built once; a tick only rewrites coefficients and bounds. With two independent
+equality rows ((8c) and the planner's grasp-plane row, the planner's every gaiting tick) the
+feasible set is a segment of a line, on which the LP is one-dimensional: its optimum, an end of
+the segment or a kink of the clearance slack, is then computed exactly in a few float
+operations (``_best_on_line``) and the program is not handed to CLP. In the closed loop a CLP
+solve through the program cost 0.3–0.5 ms (its code cold from the plant's step between ticks),
+against ~0.07 ms in a warm micro-benchmark.
 """
 
 import math
@@ -155,8 +161,20 @@ class GaitLp:
                 return self._fail(g, qdot_prev)
         elif len(basis) == 2:
             d = cross3(basis[0], basis[1])
-            if _line_interval(d, lb, ub) is None:
+            d_hat = d / math.sqrt(d @ d)
+            interval = _line_interval(d_hat, lb, ub)
+            if interval is None:
                 return self._fail(g, qdot_prev)
+            slope = float(g @ d_hat)
+            if slope != 0.0:
+                # Two rows leave a line through the box, s d_hat for s in the interval: LP (8)
+                # is one-dimensional there and its optimum is found exactly without a solver.
+                rows = _checked_clearance(clearance)
+                if rows is None:
+                    return self._fail(g, qdot_prev)
+                s = _best_on_line(math.copysign(1.0, slope), *interval, d_hat, *rows)
+                qdot = np.minimum(np.maximum(s * d_hat, lb), ub)
+                return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
 
         # On the constraint set g . qdot equals g_t . qdot, g_t the part of g tangent to it.
         # The argmax ignores |g_t|, the solver's absolute optimality tolerances do not: eq.
@@ -170,13 +188,11 @@ class GaitLp:
         self._cost.evaluator().UpdateCoefficients(cost, 0.0)
         self._equality.evaluator().UpdateCoefficients(A, self._zero_rhs)
         self._box.evaluator().set_bounds(lb, ub)
-        if clearance is not None:
-            C, c = (np.asarray(x, dtype=float) for x in clearance)
-            if len(c) > 3 or not np.isfinite(np.concatenate((C.ravel(), c))).all():
-                return self._fail(g, qdot_prev)
-            self._set_clearance(C.reshape(-1, 3), c)
-        elif self._clearance_set:
-            self._set_clearance(np.zeros((0, 3)), np.zeros(0))
+        rows = _checked_clearance(clearance)
+        if rows is None:
+            return self._fail(g, qdot_prev)
+        if len(rows[1]) or self._clearance_set:
+            self._set_clearance(*rows)
         try:
             self._solver.Solve(self._prog, None, None, self._result)
         except RuntimeError:  # a solver fault is a failed tick, never a crashed run
@@ -195,9 +211,7 @@ class GaitLp:
             if len(basis) == 1:
                 qdot = _restore_equality(qdot, basis[0], lb, ub)
             else:
-                d_hat = d / np.linalg.norm(d)
-                s_lo, s_hi = _line_interval(d_hat, lb, ub)
-                qdot = np.clip(d_hat @ qdot, s_lo, s_hi) * d_hat
+                qdot = np.clip(d_hat @ qdot, *interval) * d_hat
             if np.abs(basis @ qdot).max() > _CONSTRAINT_TOL:
                 return self._fail(g, qdot_prev)
         return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
@@ -248,6 +262,46 @@ def cross3(a, b) -> np.ndarray:
     (a0, a1, a2), (b0, b1, b2) = np.asarray(a, dtype=float).tolist(), np.asarray(
         b, dtype=float).tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _checked_clearance(clearance):
+    """(C (m, 3), c (m,)) of the clearance rows (m = 0 for None), or None when they are not
+    finite or more than the program has."""
+    if clearance is None:
+        return _NO_CLEARANCE
+    C, c = (np.asarray(x, dtype=float) for x in clearance)
+    if len(c) > 3 or not np.isfinite(np.concatenate((C.ravel(), c))).all():
+        return None
+    return C.reshape(-1, 3), c
+
+
+_NO_CLEARANCE = (np.zeros((0, 3)), np.zeros(0))
+
+
+def _best_on_line(sign: float, s_lo: float, s_hi: float, d_hat, C, c) -> float:
+    """The s in [s_lo, s_hi] that maximises LP (8)'s normalised objective on the line s d_hat:
+    ``sign s - M xi`` with the clearance slack ``xi = max(0, max_j (c_j - C_j d_hat s))``.
+
+    The objective is concave and piecewise linear in s, so its maximum is at an end of the
+    interval or at a kink: where a row's breach reaches zero, or where two rows' breaches
+    cross. Each candidate is evaluated; the first of the best wins."""
+    e = (C @ d_hat).tolist()
+    c = c.tolist()
+    candidates = [s_hi, s_lo] if sign > 0.0 else [s_lo, s_hi]
+    for j, (e_j, c_j) in enumerate(zip(e, c)):
+        if e_j != 0.0:
+            candidates.append(c_j / e_j)
+        for e_k, c_k in zip(e[j + 1 :], c[j + 1 :]):
+            if e_j != e_k:
+                candidates.append((c_j - c_k) / (e_j - e_k))
+    best, best_value = s_lo, -math.inf
+    for s in candidates:
+        s = min(max(s, s_lo), s_hi)
+        breach = max([0.0, *(c_j - e_j * s for e_j, c_j in zip(e, c))])
+        value = sign * s - _CLEARANCE_PRICE * breach
+        if value > best_value:
+            best, best_value = s, value
+    return best
 
 
 def _line_interval(d, lb, ub):

@@ -27,7 +27,6 @@ FINGERTIP_RADIUS = 0.01
 """Radius of the spherical fingertips (m), as in the SDF; the tactile normal is inferred from it."""
 _ORIGIN = np.zeros(3)
 _ORIGIN.flags.writeable = False
-_UNIT_X = np.array([1.0, 0.0, 0.0])
 
 
 def finger_slice(k: int) -> slice:
@@ -46,9 +45,11 @@ def add_hand(plant: MultibodyPlant):
 class HandModel:
     """Fingertip kinematics and gravity torques of the hand, from its own hand-only plant.
 
-    ``update(q)`` sets the joint angles once per control tick; the queries after it are
-    memoised until the next change of q, because the controller's three systems share one
-    HandModel and each asks for the same fingertip poses and gravity torques in one tick.
+    ``update(q)`` sets the joint angles once per control tick. The controller's three systems
+    share one HandModel and ask for the same quantities in one tick, so each is computed once
+    per q, all four fingers at a time: the fingertip frames and the spatial Jacobians of their
+    origins (one pass: four pydrake calls each), from which the Jacobian of any point fixed in a
+    fingertip is a shift (:meth:`jacobian`, :meth:`contact_jacobians`), and N(q).
     """
 
     def __init__(self):
@@ -74,10 +75,11 @@ class HandModel:
         self._forget()
 
     def _forget(self) -> None:
-        self._X_WT = [None] * N_FINGERS
-        self._tips = None
+        self._frames = None
+        self._spatial = None
         self._gravity = None
         self._surface = (None, None)
+        self._contact_J = (None, None)
 
     def update(self, q: np.ndarray) -> None:
         """Sets the joint angles every later query reads. The controller's systems share one
@@ -92,20 +94,22 @@ class HandModel:
 
     def X_WT(self, k: int):
         """Pose of finger k's fingertip frame (at the centre of its sphere) in the world."""
-        X = self._X_WT[k]
-        if X is None:
-            X = self._X_WT[k] = self.tip_frames[k].CalcPoseInWorld(self.context)
-        return X
+        return self.tip_frames[k].CalcPoseInWorld(self.context)
 
     def fingertip_frames(self) -> tuple[np.ndarray, np.ndarray]:
         """p_WT (4, 3) and R_WT (4, 3, 3) of the four fingertip frames, as arrays (read-only):
         what vectorised per-tick code needs, without a RigidTransform per operation."""
-        if self._tips is None:
-            M = np.array([self.X_WT(k).GetAsMatrix34() for k in range(N_FINGERS)])
+        return self._tips()[:2]
+
+    def _tips(self) -> tuple[np.ndarray, np.ndarray, list]:
+        """p_WT, R_WT and the same poses as float rows [R | p] (4 x 3 x 4 nested lists)."""
+        if self._frames is None:
+            M = np.array([f.CalcPoseInWorld(self.context).GetAsMatrix34()
+                          for f in self.tip_frames])
             p_WT, R_WT = M[:, :, 3], M[:, :, :3]
             p_WT.flags.writeable = R_WT.flags.writeable = False
-            self._tips = (p_WT, R_WT)
-        return self._tips
+            self._frames = (p_WT, R_WT, M.tolist())
+        return self._frames
 
     def fingertip_positions(self) -> np.ndarray:
         """p_WT of the four fingertip-sphere centres, shape (4, 3)."""
@@ -119,20 +123,17 @@ class HandModel:
     def surface_points(self, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For the four fingertip spheres, the point p_WC in the direction of each p_TC (a point
         in that fingertip's frame, any length; ~0 means +x of the frame) and the sphere's
-        outward unit normal n_W there, each (4, 3) in W (read-only, memoised per p_TC).
-
-        Written in floats: it runs every tick on 3-vectors, where each numpy call costs about
-        as much as the whole per-finger arithmetic."""
-        p_TC = np.asarray(p_TC, dtype=float)
+        outward unit normal n_W there, each (4, 3) in W (read-only, memoised per p_TC)."""
+        p_TC = np.asarray(p_TC, dtype=float).reshape(N_FINGERS, 3)
         key, value = self._surface
         p_key = p_TC.tobytes()
         if key == p_key:
             return value
-        readings = p_TC.reshape(N_FINGERS, 3).tolist()
+        # In floats: it runs every tick on 3-vectors, where each numpy call costs about as much
+        # as the whole per-finger arithmetic.
         points, normals = [], []
-        for k, (x, y, z) in enumerate(readings):
-            (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = (
-                self.X_WT(k).GetAsMatrix34().tolist())
+        for (x, y, z), ((r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz)) in zip(
+                p_TC.tolist(), self._tips()[2]):
             norm = math.sqrt(x * x + y * y + z * z)
             ux, uy, uz = (x / norm, y / norm, z / norm) if norm > 1e-9 else (1.0, 0.0, 0.0)
             nx = r00 * ux + r01 * uy + r02 * uz
@@ -146,13 +147,47 @@ class HandModel:
         self._surface = (p_key, (p_WC, n_W))
         return p_WC, n_W
 
+    def _spatial_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
+        """Jw, Jv (4, 3, 3): finger k's block of the angular and translational velocity
+        Jacobians of its fingertip frame's origin, in W."""
+        if self._spatial is None:
+            J = np.array([
+                self.plant.CalcJacobianSpatialVelocity(
+                    self.context, JacobianWrtVariable.kV, frame, _ORIGIN, self._world,
+                    self._world)[:, N_JOINTS * k : N_JOINTS * (k + 1)]
+                for k, frame in enumerate(self.tip_frames)
+            ])
+            J.flags.writeable = False
+            self._spatial = (J[:, :3], J[:, 3:])
+        return self._spatial
+
     def jacobian(self, k: int, p_TQ: np.ndarray | None = None) -> np.ndarray:
         """J(q_k): d p_WQ / d q_k for a point Q fixed in finger k's fingertip frame, (3, 3)."""
-        p_TQ = _ORIGIN if p_TQ is None else p_TQ
-        J = self.plant.CalcJacobianTranslationalVelocity(
-            self.context, JacobianWrtVariable.kV, self.tip_frames[k], p_TQ, self._world, self._world
-        )
-        return J[:, N_JOINTS * k : N_JOINTS * (k + 1)]
+        Jw, Jv = self._spatial_jacobians()
+        if p_TQ is None:
+            return Jv[k].copy()
+        p_TQ = np.asarray(p_TQ, dtype=float).reshape(1, 3)
+        r_W = _matvec(self.fingertip_frames()[1][k : k + 1], p_TQ)
+        return _shifted(Jw[k : k + 1], Jv[k : k + 1], r_W)[0]
+
+    def jacobian_at_tips(self) -> np.ndarray:
+        """J (4, 3, 3): each finger's ``jacobian(k)``, at its fingertip-sphere centre
+        (read-only)."""
+        return self._spatial_jacobians()[1]
+
+    def contact_jacobians(self, p_TC: np.ndarray) -> np.ndarray:
+        """J (4, 3, 3): each finger's ``jacobian(k, p_TC[k])`` at once, for the tactile contact
+        locations p_TC (12,) (read-only, memoised per p_TC)."""
+        p_TC = np.asarray(p_TC, dtype=float).reshape(N_FINGERS, 3)
+        key, value = self._contact_J
+        p_key = p_TC.tobytes()
+        if key == p_key:
+            return value
+        Jw, Jv = self._spatial_jacobians()
+        J = _shifted(Jw, Jv, _matvec(self.fingertip_frames()[1], p_TC))
+        J.flags.writeable = False
+        self._contact_J = (p_key, J)
+        return J
 
     def gravity_compensation(self) -> np.ndarray:
         """N(q): the joint torques that hold the hand against gravity, (12,) (read-only)."""
@@ -160,3 +195,23 @@ class HandModel:
             self._gravity = -self.plant.CalcGravityGeneralizedForces(self.context)
             self._gravity.flags.writeable = False
         return self._gravity
+
+
+# [r]× as a linear map of r: (r @ _SKEW).reshape(3, 3) is the cross-product matrix of r.
+_SKEW = np.zeros((3, 9))
+for (_i, _j), (_c, _sign) in {(0, 1): (2, -1.0), (0, 2): (1, 1.0), (1, 0): (2, 1.0),
+                              (1, 2): (0, -1.0), (2, 0): (1, -1.0), (2, 1): (0, 1.0)}.items():
+    _SKEW[_c, 3 * _i + _j] = _sign
+_SKEW.flags.writeable = False
+
+
+def _matvec(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """R[k] @ p[k] for stacks R (n, 3, 3), p (n, 3)."""
+    return (R @ p[:, :, None])[:, :, 0]
+
+
+def _shifted(Jw: np.ndarray, Jv: np.ndarray, r_W: np.ndarray) -> np.ndarray:
+    """The translational Jacobians (n, 3, 3) of the points r_W (n, 3) away from the frame
+    origins whose angular and translational Jacobians are Jw, Jv: v_Q = v_T + ω × r, so
+    J_Q = J_v − [r]× J_ω."""
+    return Jv - (r_W @ _SKEW).reshape(-1, 3, 3) @ Jw

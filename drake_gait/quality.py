@@ -187,15 +187,21 @@ def turned_back(points, centre, omega, lead_time: float) -> np.ndarray:
     −|omega|·lead_time: where points that turn with that angular velocity were ``lead_time``
     seconds ago (Rodrigues' formula). A zero rate or lead returns them unchanged."""
     points = np.asarray(points, dtype=float)
-    omega = np.asarray(omega, dtype=float)
-    rate = math.sqrt(float(omega @ omega))
+    wx, wy, wz = np.asarray(omega, dtype=float).reshape(3).tolist()
+    rate = math.sqrt(wx * wx + wy * wy + wz * wz)
     if rate == 0.0 or lead_time == 0.0:
         return points
-    k = omega / rate
+    kx, ky, kz = wx / rate, wy / rate, wz / rate
     angle = -rate * lead_time
-    r = points - centre
-    cos, sin = math.cos(angle), math.sin(angle)
-    return centre + r * cos + np.cross(k, r) * sin + np.outer(r @ k, k) * (1.0 - cos)
+    c, s = math.cos(angle), math.sin(angle)
+    t = 1.0 - c
+    # R = c I + s [k]x + (1 - c) k kᵀ, applied to the rows of points - centre.
+    R_T = np.array([
+        [c + t * kx * kx, t * kx * ky + s * kz, t * kx * kz - s * ky],
+        [t * kx * ky - s * kz, c + t * ky * ky, t * ky * kz + s * kx],
+        [t * kx * kz + s * ky, t * ky * kz - s * kx, c + t * kz * kz],
+    ])
+    return centre + (points - centre) @ R_T
 
 
 def remaining_grasp_quality(p_static) -> float:
@@ -253,21 +259,21 @@ def quality_rate_gradient(
     w1 Q_o + w2 Q_h(finger I_b); c_Ib > 1 deliberately over-weights joints near their limits.
     """
     q, q_min, q_max, q_range = _limits(q_f, q_min_f, q_max_f)
-    q_thres = np.broadcast_to(np.asarray(q_thres_f, dtype=float), q.shape)
-    if (q_thres < 0.0).any() or (0.5 * q_range - q_thres <= 0.0).any():
-        raise ValueError("need 0 <= q_thres < (q_max - q_min) / 2")
-    J_free = np.asarray(J_free, dtype=float).reshape(3, 3)
-    dQ_o = object_grasp_quality_gradient(p_static, p_free)
-    # The joint terms in floats (the planner evaluates this every gaiting tick on 3 joints):
-    # c_Ib * (qbar - q) / range², c_Ib as joint_limit_weights computes it.
-    joint_terms = [
-        _limit_weight(*limits) * (0.5 * (hi + lo) - qi) / (r * r)
-        for limits, (qi, lo, hi, r) in zip(
-            zip(q.tolist(), q_min.tolist(), q_max.tolist(), q_range.tolist(), q_thres.tolist()),
-            zip(q.tolist(), q_min.tolist(), q_max.tolist(), q_range.tolist()),
-        )
-    ]
-    return w1 * (dQ_o @ J_free) + w2 * np.array(joint_terms)
+    q_thres = np.asarray(q_thres_f, dtype=float)
+    if q_thres.shape != q.shape:
+        q_thres = np.broadcast_to(q_thres, q.shape)
+    gx, gy, gz = object_grasp_quality_gradient(p_static, p_free).tolist()
+    J = np.asarray(J_free, dtype=float).reshape(3, 3).tolist()
+    # In floats (the planner evaluates this every gaiting tick on 3 joints): w1 (dQ_o/dp)ᵀ J
+    # plus w2 c_Ib (qbar - q) / range², c_Ib as joint_limit_weights computes it.
+    g = []
+    for j, (qi, lo, hi, r, th) in enumerate(zip(q.tolist(), q_min.tolist(), q_max.tolist(),
+                                                 q_range.tolist(), q_thres.tolist())):
+        if th < 0.0 or 0.5 * r - th <= 0.0:
+            raise ValueError("need 0 <= q_thres < (q_max - q_min) / 2")
+        joint = _limit_weight(qi, lo, hi, r, th) * (0.5 * (hi + lo) - qi) / (r * r)
+        g.append(w1 * (gx * J[0][j] + gy * J[1][j] + gz * J[2][j]) + w2 * joint)
+    return np.array(g)
 
 
 def _limit_weight(q: float, q_min: float, q_max: float, q_range: float, q_thres: float) -> float:
@@ -307,21 +313,20 @@ def choose_breaking_finger(
     """
     q = np.asarray(q, dtype=float).reshape(4, 3)
     offset = _normalized_offset(q, q_min, q_max)
-    manipulability = -(offset * offset).sum(axis=1)  # finger_manipulability of each finger
+    manipulability = (-(offset * offset).sum(axis=1)).tolist()  # finger_manipulability of each
     p = _points(p_W, 4)
     candidates = [k for k in range(4) if k not in exclude] or list(range(4))
     if max_normal_gap > 0.0:
-        points = np.asarray(p_W, dtype=float).reshape(4, 3)
-        normals = np.asarray(n_W, dtype=float).reshape(4, 3)
-        others = [[i for i in range(4) if i != k] for k in range(4)]
-        gaps = {k: normal_gap(points[others[k]], normals[others[k]]) for k in candidates}
+        n = _points(n_W, 4)
+        gaps = {k: _normal_gap([p[i] for i in range(4) if i != k],
+                               [n[i] for i in range(4) if i != k]) for k in candidates}
         closed = [k for k in candidates if gaps[k] <= max_normal_gap]
         candidates = closed or [min(candidates, key=gaps.get)]
     scores = [
         w1 * _two_area(*(p[i] for i in range(4) if i != k)) - w2 * manipulability[k]
         for k in candidates
     ]
-    return candidates[int(np.argmax(scores))]
+    return candidates[scores.index(max(scores))]  # the lowest index on a tie, as np.argmax
 
 
 def normal_gap(p_static, n_static) -> float:
@@ -333,7 +338,12 @@ def normal_gap(p_static, n_static) -> float:
     one finger lifted, has a gap of π (two opposite fingers and one between), and friction
     closes gaps somewhat beyond it. Collinear contacts define no plane: 2π.
     """
-    triangle = _static_triangle(p_static)
+    return _normal_gap(_points(p_static, 3), _points(n_static, 3))
+
+
+def _normal_gap(p_static: list, n_static: list) -> float:
+    """normal_gap of three contact points and normals given as float tuples."""
+    triangle = _triangle(p_static)
     if triangle.degenerate:
         return 2.0 * math.pi
     a = triangle.two_area
@@ -342,7 +352,7 @@ def normal_gap(p_static, n_static) -> float:
     norm = math.sqrt(_dot(x, x))
     x = (x[0] / norm, x[1] / norm, x[2] / norm)
     y = _cross(z, x)
-    angles = sorted(math.atan2(_dot(n, y), _dot(n, x)) for n in _points(n_static, 3))
+    angles = sorted(math.atan2(_dot(n, y), _dot(n, x)) for n in n_static)
     return max(angles[1] - angles[0], angles[2] - angles[1], 2.0 * math.pi + angles[0] - angles[2])
 
 

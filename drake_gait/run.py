@@ -237,6 +237,8 @@ def _finish(scenario, out, handles, root, monitor, meshcat, wall_start, stopped,
         handles.timer.summary() if handles.timer else None,
         counts.get("lp_failures", 0) + counts.get("qp_failures", 0))
     metrics.update(counts)
+    if handles.timer:
+        metrics["sensing_tick_ms"] = handles.timer.sensing_summary()
     metrics["faults"] = monitor.episodes
     if monitor.truncated:
         metrics["faults_truncated"] = True

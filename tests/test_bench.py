@@ -8,7 +8,7 @@ import numpy as np
 from drake_gait import bench
 
 MICRO = {"planner_tick", "lp_solve", "analyzer_tick", "manipulation_tick", "qp_solve"}
-CLOSED_LOOP = {"controller_tick_ms", "realtime_factor", "plant_only_realtime_factor", "ratio",
+CLOSED_LOOP = {"controller_tick_ms", "sensing_tick_ms", "realtime_factor", "plant_only_realtime_factor", "ratio",
                "closed_loop_wall_s", "plant_only_wall_s", "held", "gait_count"}
 
 
@@ -27,6 +27,8 @@ def test_main_prints_json_of_both_parts(capsys):
     assert CLOSED_LOOP <= closed.keys()
     assert closed["duration_s"] == 0.02 and closed["held"] is True
     assert closed["controller_tick_ms"]["ticks"] >= round(0.02 / closed["control_period_s"])
+    assert closed["sensing_tick_ms"]["ticks"] == closed["controller_tick_ms"]["ticks"]
+    assert closed["time_step_s"] > 0 and closed["control_period_s"] > 0
     assert np.isclose(closed["ratio"],
                       closed["realtime_factor"] / closed["plant_only_realtime_factor"])
 

@@ -326,6 +326,47 @@ def test_clearance_rows_match_linprog_on_random_instances():
         atol=1e-12)
 
 
+def test_two_rows_with_clearance_rows_match_linprog_on_random_instances():
+    """The planner's usual LP: (8c) and the grasp-plane row leave a line, solved on it exactly
+    (no solver); with clearance rows, LP (8)'s optimum where they can hold, the least largest
+    breach where they cannot (linprog's answers to both)."""
+    rng = np.random.default_rng(9)
+    lp = GaitLp()
+    feasible = breached = 0
+    for _ in range(300):
+        g, a1, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
+        a2 = rng.normal(size=3)
+        d = np.cross(a1, a2)
+        d_hat = d / np.linalg.norm(d)
+        qdot_prev = rng.uniform(-0.5, 0.5) * d_hat + rng.normal(0.0, 1e-3, 3)
+        A = np.vstack([a1, a2])
+        lb, ub = _box(qdot_prev, qdot_min, qdot_max, sigma)
+        C = rng.normal(size=(rng.integers(1, 4), 3))
+        c = C @ qdot_prev + rng.uniform(-0.01, 0.005, len(C))
+        sol = lp.solve(g, A, qdot_prev, qdot_min, qdot_max, sigma, clearance=(C, c))
+        line = linprog(-g, A_eq=A, b_eq=[0.0, 0.0], bounds=list(zip(lb, ub)), method="highs")
+        if line.status != 0:
+            assert not sol.success
+            continue
+        assert sol.success
+        assert np.all(sol.qdot_des >= lb - 1e-12) and np.all(sol.qdot_des <= ub + 1e-12)
+        assert np.abs(A @ sol.qdot_des).max() <= 1e-9 * np.abs(A).max()
+        hard = linprog(-g, A_ub=-C, b_ub=-c, A_eq=A, b_eq=[0.0, 0.0],
+                       bounds=list(zip(lb, ub)), method="highs")
+        if hard.status == 0:
+            feasible += 1
+            assert np.all(C @ sol.qdot_des >= c - 1e-9)
+            assert sol.quality_rate == pytest.approx(-hard.fun, abs=1e-9 * np.linalg.norm(g))
+        else:
+            breached += 1
+            least = linprog([0, 0, 0, 1], A_ub=-np.hstack([C, np.ones((len(C), 1))]), b_ub=-c,
+                            A_eq=np.hstack([A, np.zeros((2, 1))]), b_eq=[0.0, 0.0],
+                            bounds=[*zip(lb, ub), (0, None)], method="highs")
+            assert least.status == 0
+            assert np.max(c - C @ sol.qdot_des) <= least.fun + 1e-9
+    assert feasible > 50 and breached > 20
+
+
 def test_non_finite_clearance_rows_fail():
     lp = GaitLp()
     sol = lp.solve(np.ones(3), [1.0, 0.0, 0.0], np.zeros(3),

@@ -26,7 +26,7 @@ from drake_gait.metrics import (
 )
 from drake_gait.run import OUTPUTS, atomic_write, run_scenario
 from drake_gait.scenario import load_scenario
-from drake_gait.systems import disturbance as disturbance_module
+from drake_gait.systems import desired_motion as desired_module
 from drake_gait.systems.object_tracker import ObjectTracker
 from drake_gait.systems.tactile import TactileSensorArray
 
@@ -436,14 +436,14 @@ def test_a_hard_push_down_is_a_drop_that_exits_3_with_every_output(tmp_path, cap
 
 
 def test_an_exception_in_the_loop_still_writes_the_outputs(monkeypatch, tmp_path):
-    force = disturbance_module.disturbance_force
+    motion = desired_module.desired_object_motion
 
-    def breaks_at_0_3(t, windows):
+    def breaks_at_0_3(t, *args):
         if t >= 0.3:
             raise RuntimeError("simulated fault in a system")
-        return force(t, windows)
+        return motion(t, *args)
 
-    monkeypatch.setattr(disturbance_module, "disturbance_force", breaks_at_0_3)
+    monkeypatch.setattr(desired_module, "desired_object_motion", breaks_at_0_3)
     scenario = load_scenario(CYLINDER, ["task.duration=1.0"])
     metrics, code = run_scenario(scenario, tmp_path, record=True, progress=None)
     assert code == 3 and metrics["stopped"] == "error"
@@ -457,16 +457,16 @@ def test_an_exception_in_the_loop_still_writes_the_outputs(monkeypatch, tmp_path
 def test_a_second_signal_stops_a_step_that_hangs(monkeypatch, tmp_path):
     """The first SIGTERM waits for the step to end; a second one stops it there and then (it
     is raised inside a system's callback, through Drake's C++), and the outputs are written."""
-    force = disturbance_module.disturbance_force
+    motion = desired_module.desired_object_motion
 
-    def hangs_at_0_3(t, windows):
+    def hangs_at_0_3(t, *args):
         if t >= 0.3:
             os.kill(os.getpid(), signal.SIGTERM)  # recorded
             os.kill(os.getpid(), signal.SIGTERM)  # raises here
             time.sleep(60)  # never reached
-        return force(t, windows)
+        return motion(t, *args)
 
-    monkeypatch.setattr(disturbance_module, "disturbance_force", hangs_at_0_3)
+    monkeypatch.setattr(desired_module, "desired_object_motion", hangs_at_0_3)
     scenario = load_scenario(CYLINDER, ["task.duration=1.0"])
     metrics, code = run_scenario(scenario, tmp_path, record=False, progress=None)
     assert code == 143 and metrics["stopped"] == "SIGTERM"

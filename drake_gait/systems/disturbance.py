@@ -1,11 +1,10 @@
 """ObjectDisturbance: the scenario's external pushes on the object (sim side)."""
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import LeafSystem
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RigidBody
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_gait.scenario import DisturbanceWindow
 
@@ -19,39 +18,29 @@ def disturbance_force(t: float, windows: list[DisturbanceWindow]) -> np.ndarray:
     return total
 
 
-class ObjectDisturbance(LeafSystem):
-    """Applies ``disturbance_force`` at the object's origin through the plant's
-    applied-spatial-force input.
+def ObjectDisturbance(  # noqa: N802 -- a factory of a Drake system, used like a class
+    plant: MultibodyPlant, body: RigidBody, windows: list[DisturbanceWindow]
+) -> TrajectorySource:
+    """``disturbance_force`` at the object's origin, as the generalized forces of the plant's
+    ``applied_generalized_force`` input: a Drake TrajectorySource, so no Python runs per step.
+
+    The object is a free body whose generalized velocities are [ω_WO, v_WO], both in W, so a
+    force f_W at its origin is the generalized force [0, f_W] on those six entries (and zero on
+    the hand's). The force is piecewise constant, changing only at the windows' ends: a
+    zero-order hold through the force at each window's start and end (held after the last).
 
     .. pydrake_system::
 
         name: ObjectDisturbance
         output_ports:
-        - applied_spatial_force
+        - y0
     """
-
-    def __init__(self, body_index: BodyIndex, windows: list[DisturbanceWindow]):
-        super().__init__()
-        self._body_index = body_index
-        self._windows = list(windows)
-        # The plant reads this every step; the force only takes a few values (one per overlap
-        # of windows), so each is built once: constructing the force costs ~15 µs a step.
-        self._pushes = {}
-        self.DeclareAbstractOutputPort(
-            "applied_spatial_force",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc,
-            prerequisites_of_calc={self.time_ticket()},
-        )
-
-    def _calc(self, context, output):
-        f = disturbance_force(context.get_time(), self._windows)
-        key = f.tobytes()
-        pushes = self._pushes.get(key)
-        if pushes is None:
-            push = ExternallyAppliedSpatialForce()
-            push.body_index = self._body_index
-            push.p_BoBq_B = np.zeros(3)
-            push.F_Bq_W = SpatialForce(tau=np.zeros(3), f=f)
-            pushes = self._pushes[key] = [push]
-        output.set_value(pushes)
+    times = sorted({0.0, *(w.start for w in windows), *(w.end for w in windows)})
+    times.append(times[-1] + 1.0)  # the last segment holds the force after every window
+    start = body.floating_velocities_start_in_v() + 3  # v_WO follows ω_WO
+    samples = np.zeros((plant.num_velocities(), len(times)))
+    for i, t in enumerate(times):
+        samples[start : start + 3, i] = disturbance_force(t, windows)
+    source = TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, samples))
+    source.set_name("ObjectDisturbance")
+    return source

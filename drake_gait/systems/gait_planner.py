@@ -7,6 +7,7 @@ the tactile reading and the fingertip's known shape, never from the object (DESI
 """
 
 import contextlib
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -145,6 +146,10 @@ class FingerGaitPlanner(LeafSystem):
         self._lp = GaitLp()
         n_q = N_FINGERS * N_JOINTS
         self._others = [[i for i in range(N_FINGERS) if i != k] for k in range(N_FINGERS)]
+        # Per-finger joint limits and c_Ib's thresholds (eq. (7)): per-tick constants.
+        self._q_min = hand.q_min.reshape(N_FINGERS, N_JOINTS)
+        self._q_max = hand.q_max.reshape(N_FINGERS, N_JOINTS)
+        self._q_thres = quality.default_q_thres(self._q_min, self._q_max)
 
         self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * n_q)
         self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
@@ -211,10 +216,10 @@ class FingerGaitPlanner(LeafSystem):
         value.set_value(self._plan(context))
 
     def _plan(self, context) -> PlannerTick:
-        (b,) = self._breaking_finger.Eval(context)
-        if not (np.isfinite(b) and 0 <= round(b) < N_FINGERS):
+        b = float(self._breaking_finger.Eval(context)[0])  # a float: np.float64's round is slow
+        if not (math.isfinite(b) and 0 <= round(b) < N_FINGERS):
             return _IDLE
-        k = int(round(b))
+        k = round(b)
         x = self._state(context)
         same_finger = int(x[_FINGER]) == k
         qdot_prev = x[_QDOT] if same_finger else np.zeros(3)
@@ -236,25 +241,16 @@ class FingerGaitPlanner(LeafSystem):
         hand.update(q)
         p_W, n_W = contact_points(hand, p_TC, in_contact)
         touching = in_contact[k] > 0.5
-        p_TQ = p_TC[3 * k : 3 * k + 3] if touching else np.zeros(3)
-        J = hand.jacobian(k, p_TQ)
+        J = hand.contact_jacobians(p_TC)[k] if touching else hand.jacobian(k)
         p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call
-        q_min, q_max = hand.q_min[s], hand.q_max[s]
+        q_min, q_max = self._q_min[k], self._q_max[k]
         p_aim = p_static
         if cfg.turn_lead_time > 0.0:
             omega = self._V_WOd.Eval(context).rotational()
-            p_aim = quality.turned_back(p_static, p_W.mean(axis=0), omega, cfg.turn_lead_time)
+            centre = p_W.sum(axis=0) * (1.0 / N_FINGERS)  # np.mean costs ~3 µs more
+            p_aim = quality.turned_back(p_static, centre, omega, cfg.turn_lead_time)
         g = quality.quality_rate_gradient(
-            p_aim,
-            p_W[k],
-            J,
-            q[s],
-            q_min,
-            q_max,
-            quality.default_q_thres(q_min, q_max),
-            cfg.w1,
-            cfg.w2,
-        )
+            p_aim, p_W[k], J, q[s], q_min, q_max, self._q_thres[k], cfg.w1, cfg.w2)
         if touching:
             n = n_W[k]
         else:
@@ -262,8 +258,8 @@ class FingerGaitPlanner(LeafSystem):
             # their centroid. (The last sensed normal goes stale as the object turns on: a
             # fingertip pushed along it was measured to miss the object and drift to its limits,
             # and its gait never ended.)
-            toward = p_static.mean(axis=0) - p_W[k]
-            n = toward / max(np.linalg.norm(toward), 1e-12)
+            toward = p_static.sum(axis=0) * (1.0 / 3.0) - p_W[k]
+            n = toward / max(math.sqrt(toward @ toward), 1e-12)
         a = J.T @ n
         rows = a[None, :]
         X_WO = self._X_WO.Eval(context)
@@ -346,21 +342,23 @@ class FingerGaitPlanner(LeafSystem):
         hand, cfg = self._hand, self._config
         p_WT = hand.fingertip_frames()[0]
         d_min = 2.0 * FINGERTIP_RADIUS + cfg.finger_clearance
-        J_k = hand.jacobian(k)
-        C, c = [], []
-        for j in self._others[k]:
-            offset = p_WT[k] - p_WT[j]
-            d = float(np.sqrt(offset @ offset))
-            if d == 0.0:
-                continue
-            u = offset / d
-            v_j = hand.jacobian(j) @ v[finger_slice(j)]
-            C.append(u @ J_k)
-            # Capped at 0: inside d_min the rows forbid closing in further but never demand
-            # backing away, which would override the gait's own direction along its path.
-            brake = np.sqrt(2.0 * _CLEARANCE_BRAKING * max(d - d_min, 0.0))
-            c.append(min(float(u @ v_j) - brake, 0.0))
-        return (np.array(C), np.array(c)) if C else None
+        J_tips = hand.jacobian_at_tips()
+        others = self._others[k]
+        offset = p_WT[k] - p_WT[others]  # (3, 3): from each other fingertip j to k
+        d = np.sqrt((offset * offset).sum(axis=1))
+        keep = d > 0.0
+        if not keep.all():
+            others, offset, d = [j for j, ok in zip(others, keep) if ok], offset[keep], d[keep]
+            if not others:
+                return None
+        u = offset / d[:, None]
+        v_j = (J_tips[others] @ v.reshape(N_FINGERS, N_JOINTS)[others][:, :, None])[:, :, 0]
+        C = u @ J_tips[k]
+        # Capped at 0: inside d_min the rows forbid closing in further but never demand
+        # backing away, which would override the gait's own direction along its path.
+        brake = np.sqrt(2.0 * _CLEARANCE_BRAKING * np.maximum(d - d_min, 0.0))
+        c = np.minimum((u * v_j).sum(axis=1) - brake, 0.0)
+        return C, c
 
     def _ramp(self, qdot_prev):
         """One tick of (8d)'s rate limit from qdot_prev towards rest."""

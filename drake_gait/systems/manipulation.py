@@ -19,7 +19,6 @@ from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_gait.force_qp import ContactForceQp
-from drake_gait.gait_lp import cross3
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel
 from drake_gait.impedance import (
     ImpedanceGains,
@@ -79,6 +78,12 @@ _F_DES_PREV = slice(42, 48)
 _RELEASE_LOAD = 48
 _YAW_ERROR = 49
 _MEMORY_SIZE = 50
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    """[w]×, the matrix with [w]× r = w × r."""
+    wx, wy, wz = w.tolist()
+    return np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
 
 
 def _all_finite(*arrays) -> bool:
@@ -223,7 +228,7 @@ class ManipulationController(LeafSystem):
                 release_load,
                 yaw,
             )
-        I_b = int(round(breaking[0]))
+        I_b = round(float(breaking[0]))
         in_contact = contact_reading > 0.5
         active = in_contact.copy()
         if 0 <= I_b < N_FINGERS:
@@ -254,7 +259,7 @@ class ManipulationController(LeafSystem):
                 e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
             )
             c = self._config
-            k_r = int(round(release[0]))
+            k_r = round(float(release[0]))
             f_max = None
             if 0 <= k_r < N_FINGERS and active[k_r]:
                 if not np.isfinite(release_load):
@@ -273,31 +278,30 @@ class ManipulationController(LeafSystem):
 
         # Where a holding finger that lost its contact should push to close again.
         last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
-        N = hand.gravity_compensation()
-        tau = N.copy()
-        damping = self._config.contact_damping if object_ok else 0.0
-        v = x[N_Q:]
+        J = hand.contact_jacobians(p_TC)
+        force = np.where(active[:, None], f, 0.0)  # f*_k of the fingers in the QP, else 0
+        if object_ok and self._config.contact_damping > 0.0:
+            # Slip damping: a viscous force on each holding fingertip towards the velocity of
+            # the object's point it touches (tracked twist), so a fingertip that slides on the
+            # object is braked rather than carried on by its own inertia.
+            w = V_WO.rotational()
+            r = p_WC - p_WO
+            v_obj = V_WO.translational() + r @ _skew(-w)  # w × r, row by row
+            v_tip = (J @ x[N_Q:].reshape(N_FINGERS, N_JOINTS, 1))[:, :, 0]
+            force = force + np.where(active[:, None], self._config.contact_damping
+                                     * (v_obj - v_tip), 0.0)
+        tau = hand.gravity_compensation() + (force[:, None, :] @ J).reshape(N_Q)  # J_kᵀ f_k
         for k in range(N_FINGERS):
-            s = slice(N_JOINTS * k, N_JOINTS * (k + 1))
             if k == I_b:
-                tau[s] = 0.0  # the breaking finger: the planner's torque replaces this one
-            elif active[k]:
-                J = hand.jacobian(k, p_TC[k])
-                force = f[k]
-                if damping > 0.0:
-                    # Slip damping: a viscous force on the fingertip towards the velocity of
-                    # the object's point it touches (tracked twist), so a fingertip that
-                    # slides on the object is braked rather than carried on by its own
-                    # inertia.
-                    v_obj = V_WO.translational() + cross3(V_WO.rotational(), p_WC[k] - p_WO)
-                    force = force + damping * (v_obj - J @ v[s])
-                tau[s] += force @ J  # J_kᵀ f*_k
-            else:
+                # The breaking finger: the planner's torque replaces this one.
+                tau[N_JOINTS * k : N_JOINTS * (k + 1)] = 0.0
+            elif not active[k]:
                 n = self._closing_direction(k, last_normal[k], p_WO)
                 if n is not None:
                     R_WT = hand.fingertip_frames()[1][k]
                     p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
-                    tau[s] += (self._config.gait_normal_force * n) @ hand.jacobian(k, p_TQ)
+                    tau[N_JOINTS * k : N_JOINTS * (k + 1)] += (
+                        self._config.gait_normal_force * n) @ hand.jacobian(k, p_TQ)
         return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault, release_load,
                      yaw)
 

@@ -7,6 +7,8 @@ step and hands the controller a copy that may be late (``tracker_latency``) and 
 (``tracker_position_noise``, ``tracker_angle_noise``), as a camera pipeline would be.
 """
 
+import contextlib
+
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.common.value import AbstractValue
@@ -17,6 +19,7 @@ from pydrake.multibody.tree import RigidBody
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_gait.scenario import SensorConfig
+from drake_gait.systems.timing import TickTimer
 
 _SAMPLE_SIZE = 13
 """One sample of the history: [p_WO (3), quaternion of R_WO as wxyz (4), w_WO (3), v_WO (3)]."""
@@ -77,8 +80,12 @@ class ObjectTracker(LeafSystem):
         object_body: RigidBody,
         sensors: SensorConfig,
         seed: int = 0,
+        timer: TickTimer | None = None,
     ):
         super().__init__()
+        # A camera's pose costs the controller nothing: the run's TickTimer keeps this system's
+        # computation out of the controller's tick.
+        self._sensing = timer.sensing() if timer else contextlib.nullcontext()
         time_step = plant.time_step()
         if not time_step > 0:
             raise ValueError("ObjectTracker samples at the plant's step: use a discrete plant")
@@ -174,6 +181,10 @@ class ObjectTracker(LeafSystem):
         return EventStatus.Succeeded()
 
     def _calc_report(self, context, value):
+        with self._sensing:
+            value.set_value(self._report_now(context))
+
+    def _report_now(self, context) -> tuple[RigidTransform, SpatialVelocity]:
         """X_WO and V_WO as reported now: the (delayed) true sample, the pose with its noise."""
         x = context.get_discrete_state(self._state).value()
         n = self._n_delay * _SAMPLE_SIZE
@@ -196,7 +207,7 @@ class ObjectTracker(LeafSystem):
             if angle > 0:
                 R_WO = RotationMatrix(AngleAxis(angle, theta / angle)).multiply(R_WO)
             X_WO = RigidTransform(R_WO, X_WO.translation() + noise[:3])
-        value.set_value((X_WO, V_WO))
+        return X_WO, V_WO
 
     def _calc_pose(self, context, output):
         output.set_value(self._report.Eval(context)[0])

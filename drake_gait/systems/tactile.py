@@ -8,6 +8,7 @@ controller's own forward kinematics. That is what lets the controller work witho
 tactile sensing or the object's shape (DESIGN §1).
 """
 
+import contextlib
 import math
 
 import numpy as np
@@ -17,6 +18,7 @@ from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS
+from drake_gait.systems.timing import TickTimer
 
 CONTACT_THRESHOLD = 0.05
 """Normal force (N) above which a fingertip reports contact."""
@@ -29,6 +31,16 @@ def contact_in_world(X_WT: RigidTransform, p_TC: np.ndarray) -> tuple[np.ndarray
     u_T = p_TC / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
     p_WC = X_WT @ (FINGERTIP_RADIUS * u_T)
     return p_WC, X_WT.rotation() @ u_T
+
+
+def _compose(X_AB: list, X_BC: list) -> list:
+    """X_AC = X_AB X_BC for poses given as float rows [R | p] (3 x 4 nested lists)."""
+    (b00, b01, b02, b03), (b10, b11, b12, b13), (b20, b21, b22, b23) = X_BC
+    return [
+        (a0 * b00 + a1 * b10 + a2 * b20, a0 * b01 + a1 * b11 + a2 * b21,
+         a0 * b02 + a1 * b12 + a2 * b22, a0 * b03 + a1 * b13 + a2 * b23 + a3)
+        for a0, a1, a2, a3 in X_AB
+    ]
 
 
 class TactileSensorArray(LeafSystem):
@@ -52,11 +64,16 @@ class TactileSensorArray(LeafSystem):
     """
 
     def __init__(self, plant: MultibodyPlant, force_noise: float = 0.0,
-                 position_noise: float = 0.0, seed: int = 0):
+                 position_noise: float = 0.0, seed: int = 0, timer: TickTimer | None = None):
         super().__init__()
+        # A reading costs the controller nothing on hardware: the run's TickTimer keeps its
+        # computation out of the controller's tick.
+        self._sensing = timer.sensing() if timer else contextlib.nullcontext()
         tips = [plant.GetFrameByName(f"finger{k}_tip") for k in range(N_FINGERS)]
         self._body_index = [int(f.body().index()) for f in tips]
-        self._X_BT = [f.GetFixedPoseInBodyFrame() for f in tips]
+        # X_BT of each fingertip frame as float rows [R | p] (3 x 4): composing it with the body
+        # pose in floats avoids RigidTransform's @, whose pydrake shape wrapper costs ~10 µs.
+        self._X_BT = [f.GetFixedPoseInBodyFrame().GetAsMatrix34().tolist() for f in tips]
         inspector_ids = [plant.GetCollisionGeometriesForBody(f.body()) for f in tips]
         # Keyed by the ids' integer values: hashing a GeometryId goes through its Python
         # binding (~1 µs a lookup), an int does not.
@@ -84,6 +101,10 @@ class TactileSensorArray(LeafSystem):
         self.DeclareVectorOutputPort("p_TC", 3 * N_FINGERS, self._calc_p_TC)
 
     def _calc_reading(self, context, value):
+        with self._sensing:
+            value.set_value(self._read(context))
+
+    def _read(self, context) -> np.ndarray:
         """Rows [f_n, p_TC] per finger.
 
         The controller pulls this every tick, so it is written in plain floats: a numpy call or
@@ -143,8 +164,8 @@ class TactileSensorArray(LeafSystem):
                 continue
             if poses is None:
                 poses = self._body_poses.Eval(context)
-            (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = (
-                poses[self._body_index[k]] @ self._X_BT[k]).GetAsMatrix34().tolist()
+            (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = _compose(
+                poses[self._body_index[k]].GetAsMatrix34().tolist(), self._X_BT[k])
             # p_TC = R_TW (p_WC - p_WT), p_WC the force-weighted centroid of the contacts.
             dx, dy, dz = mx / w - px, my / w - py, mz / w - pz
             tx = r00 * dx + r10 * dy + r20 * dz
@@ -163,7 +184,7 @@ class TactileSensorArray(LeafSystem):
                 f_n += self._rng.normal(0.0, self._force_noise)
             reading[k] = (max(f_n, 0.0), FINGERTIP_RADIUS * ux, FINGERTIP_RADIUS * uy,
                           FINGERTIP_RADIUS * uz)
-        value.set_value(reading)
+        return reading
 
     def _eval(self, context):
         return self._reading.Eval(context)

@@ -201,13 +201,14 @@ class TorqueCommandMux(LeafSystem):
             tau = np.array(self._manipulation.Eval(context))
             breaking = self._breaking.Eval(context)[0]
             # A non-finite I_b (no analyzer output yet) means all fingers hold.
-            I_b = int(round(breaking)) if np.isfinite(breaking) else -1
+            I_b = round(float(breaking)) if np.isfinite(breaking) else -1
             if 0 <= I_b < N_FINGERS:
                 s = finger_slice(I_b)
                 tau[s] = self._planner.Eval(context)[s]
             # Last line of defence: a non-finite command never reaches the motors; those
             # joints keep the previous command.
             bad = ~np.isfinite(tau)
-            tau[bad] = context.get_discrete_state(0).get_value()[bad]
+            if bad.any():
+                tau[bad] = context.get_discrete_state(0).get_value()[bad]
             discrete_state.get_mutable_vector(0).SetFromVector(tau)
         return EventStatus.Succeeded()
