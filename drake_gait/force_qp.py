@@ -10,6 +10,8 @@ linearised friction cones that produce it:
            λ >= 0                                           (12e)
 
 (12b) is the impedance law itself and lives in :mod:`drake_gait.impedance`.
+:class:`ContactForceQp` solves (12) with DAQP, in the forces rather than λ (its
+docstring says why).
 
 Conventions (used throughout): wrenches are 6-vectors in the paper's order
 ``[f_x, f_y, f_z, tau_x, tau_y, tau_z]`` -- force first -- expressed in the world
@@ -26,18 +28,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import daqp
 import numpy as np
-from pydrake.solvers import (
-    MathematicalProgram,
-    MathematicalProgramResult,
-    OsqpSolver,
-    SolverOptions,
-)
 
 __all__ = [
     "ContactForceQp",
     "ForceQpSolution",
-    "default_osqp_options",
     "friction_pyramid",
     "grasp_map",
 ]
@@ -146,38 +142,6 @@ def grasp_map(p_WC: np.ndarray, p_WO: np.ndarray) -> np.ndarray:
     return np.array(rows).reshape(6, 3 * len(points))
 
 
-def default_osqp_options() -> SolverOptions:
-    """OSQP options for :class:`ContactForceQp`, chosen by measurement.
-
-    Measured on 60 random 4-contact instances (16 λ + 6 Δ variables), against
-    an independent NNLS solve of the same problem:
-
-    - ``rho = 1``: OSQP's default initial step (0.1) needs ~175 ADMM iterations
-      here; 1.0 needs ~75, about half the solve time.
-    - ``eps_abs = eps_rel = 1e-7``: α3 = 1000 amplifies any error in Δ, so
-      OSQP's default 1e-3 leaves the optimal cost off by up to 0.7 %; at 1e-7 it
-      agrees to ~4e-7 relative for no measurable extra iterations.
-    - ``polishing = 0``: polishing bought no accuracy that the tolerances above
-      do not already give, cost 20-50 µs, and OSQP 1.x prints "Polishing not
-      needed" to stdout (regardless of ``verbose``) whenever the solution has
-      no active bound, which would flood the console of a per-tick controller.
-    - ``warm_starting`` is left alone: Drake's OsqpSolver sets up a fresh OSQP
-      workspace on every Solve and does not use the initial guess (iteration
-      counts are identical with the exact solution passed as a guess).
-    - ``max_iter = 4000``: far above the ~100 iterations needed; an instance
-      that hits it is reported as a failure rather than hung on.
-    """
-    options = SolverOptions()
-    solver_id = OsqpSolver.id()
-    options.SetOption(solver_id, "rho", 1.0)
-    options.SetOption(solver_id, "eps_abs", 1e-7)
-    options.SetOption(solver_id, "eps_rel", 1e-7)
-    options.SetOption(solver_id, "polishing", 0)
-    options.SetOption(solver_id, "max_iter", 4000)
-    options.SetOption(solver_id, "verbose", 0)
-    return options
-
-
 @dataclass
 class ForceQpSolution:
     """The result of one :meth:`ContactForceQp.solve`.
@@ -196,48 +160,91 @@ class ForceQpSolution:
     delta: np.ndarray
 
 
+def _contact_frame(n_W, mu: float) -> tuple[tuple, tuple, tuple]:
+    """The unit normal and the tangents (n, t1, t2) of :func:`_tangent_basis` (float
+    3-tuples); ValueError on a non-finite or zero normal or a bad mu, as :func:`_pyramid_edges`."""
+    nx, ny, nz = n_W
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not (math.isfinite(norm) and norm >= 1e-9):
+        raise ValueError(f"contact normals must be finite nonzero 3-vectors, got {n_W}")
+    if not (math.isfinite(mu) and mu >= 0):
+        raise ValueError(f"friction coefficients must be finite and >= 0, got {mu}")
+    n = (nx / norm, ny / norm, nz / norm)
+    return (n, *_tangent_basis(n))
+
+
 class ContactForceQp:
     """The force-optimisation QP (12), built once and re-solved every tick.
 
-    f is eliminated with (12d), f = B λ; Δ is kept as a decision variable with
-    (12c) as an equality constraint:
+    Solved by DAQP (a dual active-set solver for small dense QPs) in the forces themselves,
+    each finger's written in its contact frame, ``f_i = R_i y_i`` with ``R_i = [n_i t1_i t2_i]``
+    (:func:`_tangent_basis`), Δ eliminated by (12c) and the pyramid (12d)-(12e) written as its
+    facets:
 
-        min_{λ, Δ}  (α1 + α2) λᵀBᵀBλ - 2 α2 f_prevᵀ B λ + α3 ‖Δ‖²
-        s.t.        G B λ + Δ = F_des,    λ >= 0.
+        min_y  ½ yᵀ H y + hᵀ y,   H = 2 [(α1 + α2) I + α3 (G R)ᵀ G R],
+                                  h = -2 α2 Rᵀ f_prev - 2 α3 (G R)ᵀ F_des
+        s.t.   mu_i cos(π/n_edges) y_in - (cos φ_k y_it1 + sin φ_k y_it2) >= 0,
+               φ_k = 2π (k + ½) / n_edges, for each facet k of finger i's pyramid,
 
-    Eliminating Δ as well (a cost in λ only) is the same problem, but its
-    Hessian carries α3 (GB)ᵀGB, whose torque rows scale with the squared lever
-    arm (~1e-3 m²) against the α1 term: OSQP then needed ~1,400 ADMM iterations
-    (some instances hit 4,000; ~2 ms) and still missed the optimal cost by up
-    to 3e-4 relative. Keeping Δ makes the Hessian block-diagonal and well
-    scaled: ~75 iterations with the options of :func:`default_osqp_options`.
+    which is (12a) up to a constant (R is orthonormal, so ‖f‖ = ‖y‖). Facet k, between edges
+    k and k+1, says that the tangential force towards its middle is at most the face's
+    ``mu cos(π/n_edges)`` times the normal force ``y_in``: the set ``{B_i λ_i : λ_i >= 0}``
+    (the paper's conservative pyramid, after Liu (2009)). In the contact frame the facet rows
+    depend on μ alone, so they are rewritten only when μ changes; a frictionless contact's
+    tangential force is a simple bound ``y_it = 0`` rather than a degenerate cone.
 
-    The program holds two :class:`QuadraticCost` bindings (on λ, updated per
-    tick for B and f_prev; on Δ, fixed), one :class:`LinearEqualityConstraint`
-    (12c), one :class:`BoundingBoxConstraint` (12e) and one
-    :class:`LinearConstraint` (the squeeze margin below). The Binding handles
-    are kept and their coefficients updated in place; the solver object is
-    called directly.
+    Why DAQP, and this form: measured side by side with quadprog, proxsuite, piqp, clarabel,
+    OSQP 1.x (own workspace, warm start) and Drake's OsqpSolver (the previous implementation)
+    on ~800 instances (four contacts on the 3 cm cylinder, μ = 0.5, f_min = 1 N; a breaking
+    finger, an f_max ramp, tilted normals, frictionless contacts, infeasible wrenches) against
+    a KKT-certified reference, DAQP was the fastest solver call (~8 µs on this form, quadprog
+    ~17, proxsuite ~44, piqp ~54, clarabel ~450) and, with quadprog, the only one within
+    1e-9 N everywhere (OsqpSolver: 2e-5 N; proxsuite returned a 1 N error as solved on a
+    frictionless instance). DAQP needs a positive definite Hessian. In λ the Hessian BᵀHB is
+    singular (rank 3N of N n_edges: B_i has more edges than dimensions); DAQP's proximal
+    fallback on it was no faster, off by up to 2e-5 N, and a workspace first set up on a
+    frictionless instance returned NaN with a success flag for every later solve. In y, H is
+    positive definite whenever α1 + α2 > 0. With an exact active-set method H's conditioning
+    (α3 GᵀG's torque rows scale with the squared lever arm, ~1e-3 m², against α1 + α2) is
+    harmless: the ill-conditioning that made ADMM (OSQP) slow and inexact with Δ eliminated
+    does not arise. The time of a whole solve is in :meth:`solve`.
 
-    The breaking finger (paper §5): for each finger with ``active[i]`` False its
-    columns of G are zeroed, as in the paper, and its λ upper bound is set to 0,
-    so its force is exactly zero and the other fingers carry F_des.
+    λ, which the facet form does not compute, is recovered per finger in closed form: on the
+    plane ``n·f = 1`` the pyramid is a regular polygon with vertices ``n + mu t_k`` around its
+    centre n, and ``f_i / (n·f_i)`` lies in the triangle (centre, vertex k, vertex k+1) of its
+    sector, whose barycentric coordinates (the centre spread evenly over all edges) give
+    λ_i >= 0. The returned f is B λ computed from those coordinates, so it lies in the pyramid
+    exactly even where the solver met a facet only to its tolerance.
 
-    Extension (not in the paper): ``f_min`` adds ``n_i · f_i >= f_min`` for each
-    active finger, a squeeze margin the controller may ask for so that no
-    holding finger unloads to zero normal force. ``f_min = 0`` is the paper's
-    QP exactly (the row is then unbounded, since every pyramid edge already has
-    a positive normal component). The same rows take ``f_max``, an upper bound
-    per finger (a finger being unloaded before it breaks contact; also an
-    extension).
+    The breaking finger (paper §5): for each finger with ``active[i]`` False its columns of G
+    are zeroed, as in the paper, and its forces are bounded to [0, 0], so its force and λ are
+    exactly zero and the other fingers carry F_des.
+
+    Extension (not in the paper): ``f_min`` adds ``n_i · f_i >= f_min`` for each active
+    finger, a squeeze margin the controller may ask for so that no holding finger unloads to
+    zero normal force; in the contact frame it is a simple bound on ``y_in``. ``f_min = 0`` is
+    the paper's QP exactly: the bound is then ``y_in >= 0``, which the pyramid already implies
+    for mu > 0 and which keeps a frictionless contact from pulling. The same bound takes
+    ``f_max``, an upper bound per finger (a finger being unloaded before it breaks contact;
+    also an extension).
 
     A failed solve or non-finite input never raises: :meth:`solve` returns
-    ``success=False`` with ``f = f_prev`` and increments :attr:`failures`.
+    ``success=False`` with ``f = f_prev`` and increments :attr:`failures`. DAQP reports an
+    infeasible, non-convex or cycling problem, or its iteration limit, by its exit flag; it
+    returns NaN "successfully" for NaN data, which the input checks and a finiteness check of
+    the result both catch.
 
     ``f_prev`` is remembered here between solves by default; a LeafSystem, whose
     tick-to-tick memory must live in its Context, passes ``f_prev`` explicitly
-    instead, and the solve is then a pure function of its arguments (the
-    program's coefficients are scratch, overwritten by every solve).
+    instead, and the solve is then a pure function of its arguments: every solve starts DAQP
+    from an empty active set (a warm start from the previous one was measured to save 2 %),
+    and the workspace's data are scratch, overwritten by every solve.
+
+    ``solver_options``: DAQP settings (a dict, e.g. ``{"iter_limit": 100}``) overriding
+    DAQP's defaults (``daqp.Model().settings``), which are used as they are: a primal
+    tolerance of 1e-9 instead of 1e-6 gave the same f* (active rows are met exactly) and made
+    DAQP call a third to a half of the (near-)frictionless instances with α1 = α2 = 1e-6
+    infeasible.
     """
 
     def __init__(
@@ -245,7 +252,7 @@ class ContactForceQp:
         n_contacts: int = 4,
         n_edges: int = 4,
         alpha: Sequence[float] = (0.01, 0.01, 1000.0),
-        solver_options: SolverOptions | None = None,
+        solver_options: dict | None = None,
     ):
         if len(alpha) != 3 or any(not (np.isfinite(a) and a >= 0) for a in alpha):
             raise ValueError(f"alpha must be three finite nonnegative weights, got {alpha}")
@@ -255,56 +262,55 @@ class ContactForceQp:
         self.n_edges = int(n_edges)
         self.alpha = tuple(float(a) for a in alpha)
         self.failures = 0
-        n_lam = self.n_contacts * self.n_edges
+        N, n_edges = self.n_contacts, self.n_edges
+        n_y, n_rows = 3 * N, N * n_edges
+        self._f_prev = np.zeros((N, 3))
+        self._lam_prev = np.zeros(N * n_edges)
 
-        self._prog = MathematicalProgram()
-        self._lam = self._prog.NewContinuousVariables(n_lam, "lambda")
-        self._delta = self._prog.NewContinuousVariables(6, "delta")
-        # Placeholder coefficients below; every solve overwrites them before solving.
-        self._force_cost = self._prog.AddQuadraticCost(
-            np.eye(n_lam), np.zeros(n_lam), self._lam, is_convex=True
-        )
-        self._slack_cost = self._prog.AddQuadraticCost(
-            2.0 * self.alpha[2] * np.eye(6), np.zeros(6), self._delta, is_convex=True
-        )
-        self._wrench = self._prog.AddLinearEqualityConstraint(
-            np.hstack([np.ones((6, n_lam)), np.eye(6)]),
-            np.zeros(6),
-            np.concatenate([self._lam, self._delta]),
-        )
-        self._bounds = self._prog.AddBoundingBoxConstraint(
-            np.zeros(n_lam), np.full(n_lam, np.inf), self._lam
-        )
-        # Row i of the squeeze constraint touches finger i's λ only.
-        finger_of_edge = np.repeat(np.arange(self.n_contacts), self.n_edges)
-        self._finger_rows = (np.arange(self.n_contacts)[:, None] == finger_of_edge).astype(float)
-        self._squeeze = self._prog.AddLinearConstraint(
-            self._finger_rows,
-            np.full(self.n_contacts, -np.inf),
-            np.full(self.n_contacts, np.inf),
-            self._lam,
-        )
-        self._solver = OsqpSolver()
-        self._options = default_osqp_options() if solver_options is None else solver_options
-        self._result = MathematicalProgramResult()
-        # λ are the program's first variables: the solution is read as a slice of x.
-        assert self._prog.FindDecisionVariableIndices(self._lam) == list(range(n_lam))
-        self._f_prev = np.zeros((self.n_contacts, 3))
-        self._lam_prev = np.zeros(n_lam)
-        # Scatter indices that put finger i's (3, n_edges) pyramid on B's block diagonal.
-        finger, row, edge = np.indices((self.n_contacts, 3, self.n_edges))
-        self._B_rows = 3 * finger + row
-        self._B_cols = self.n_edges * finger + edge
-        # BᵀB's block diagonal: the flat indices of finger i's (n_edges, n_edges) block.
-        block, r, c = np.indices((self.n_contacts, self.n_edges, self.n_edges))
-        self._BtB_blocks = ((self.n_edges * block + r) * n_lam + self.n_edges * block + c).ravel()
-        self._BtB = np.zeros((n_lam, n_lam))
-        # (12c)'s matrix [G B, I]: the Δ block never changes.
-        self._wrench_A = np.hstack([np.zeros((6, n_lam)), np.eye(6)])
-        # The bounds (12e) and the squeeze rows change only with the active set, μ, f_min and
-        # f_max: they are rewritten only when those change.
-        self._bounds_key = None
-        self._ub = np.full(n_lam, np.inf)
+        # Per-sector constants of the pyramid: sector k (between edges k and k+1) holds k+1
+        # and both edges' directions (cos, sin); facet k's middle direction.
+        cos, sin = _edge_directions(n_edges)
+        self._sectors = [((k + 1) % n_edges, cos[k], sin[k], cos[(k + 1) % n_edges],
+                          sin[(k + 1) % n_edges]) for k in range(n_edges)]
+        self._inv_sin_sector = 1.0 / math.sin(2.0 * math.pi / n_edges)
+        facets = 2.0 * np.pi * (np.arange(n_edges) + 0.5) / n_edges
+        # Finger i's facet rows act on its y_i (columns 3i..3i+2): [mu_i cos(π/n_edges),
+        # -cos φ_k, -sin φ_k]; only the first column depends on μ.
+        self._facet_rows = np.stack(
+            [np.full(n_edges, math.cos(math.pi / n_edges)), -np.cos(facets), -np.sin(facets)],
+            axis=1)
+        self._A = np.zeros((n_rows, n_y))
+        block, row, col = np.indices((N, n_edges, 3))
+        self._A_index = ((n_edges * block + row) * n_y + 3 * block + col).ravel()
+        # G of (12c) for Δ = F_des - G f, kept as grasp_map builds it: its force rows (identity
+        # blocks, zero for a breaking finger) change only with the active set; each solve
+        # scatters finger i's six torque entries, the skew matrix [p_OC_i]× (p_OC × f =
+        # [p_OC]× f), listed as (row, column, axis of p_OC, sign).
+        self._G = np.zeros((6, n_y))
+        skew = [(3, 1, 2, -1.0), (3, 2, 1, 1.0), (4, 0, 2, 1.0), (4, 2, 0, -1.0),
+                (5, 0, 1, -1.0), (5, 1, 0, 1.0)]
+        self._G_index = [r * n_y + 3 * i + c for i in range(N) for r, c, _, _ in skew]
+        self._skew = [(axis, sign) for _, _, axis, sign in skew]
+        a1, a2, _ = self.alpha
+        self._ridge = 2.0 * (a1 + a2) * np.eye(n_y)
+        # Bounds [y; facet rows] and constraint types (all inequalities). The simple bounds
+        # change only with the active set, μ = 0 or not, f_min and f_max, the facet rows only
+        # with μ: each is rewritten (and handed to DAQP) only when those change.
+        self._lower = np.concatenate([np.full(n_y, -np.inf), np.zeros(n_rows)])
+        self._upper = np.full(n_y + n_rows, np.inf)
+        self._sense = np.zeros(n_y + n_rows, dtype=np.int32)
+        self._bounds_key = self._facets_key = self._G_holding = None
+        # The workspace is set up once (on a placeholder problem: H = I, μ = 1) and updated in
+        # place by every solve.
+        self._daqp = daqp.Model()
+        if solver_options:
+            self._daqp.settings = dict(solver_options)
+        self._set_bounds([True] * N, 0.0, (), [1.0] * N)
+        self._set_facets([1.0] * N)
+        flag = self._daqp.setup(np.eye(n_y), np.zeros(n_y), self._A, self._upper, self._lower,
+                                self._sense)[0]
+        if flag < 0:
+            raise RuntimeError(f"DAQP setup failed with exit flag {flag}")
 
     @property
     def f_prev(self) -> np.ndarray:
@@ -350,6 +356,36 @@ class ContactForceQp:
             raise ValueError(f"f_prev must have {3 * self.n_contacts} entries, got {f_prev.size}")
         return f_prev.reshape(self.n_contacts, 3)
 
+    def _set_bounds(self, holding: list, f_min: float, f_max: tuple, mus: list) -> None:
+        """The simple bounds on y and G's force rows: all that changes only with the active
+        set, f_min, f_max and whether μ is zero."""
+        N = self.n_contacts
+        # y_in in [min(f_min, f_max_i), f_max_i] (a cap below f_min wins; 0 when f_min <= 0,
+        # see the class docstring); a frictionless finger's tangential force is zero, and a
+        # breaking finger's whole force.
+        upper = [max(b, 0.0) for b in f_max] if f_max else [math.inf] * N
+        bounds_lower, bounds_upper = [], []
+        for i in range(N):
+            if not holding[i]:
+                bounds_lower += (0.0, 0.0, 0.0)
+                bounds_upper += (0.0, 0.0, 0.0)
+                continue
+            lower = min(f_min, upper[i]) if f_min > 0.0 else 0.0
+            slip = math.inf if mus[i] > 0.0 else 0.0
+            bounds_lower += (lower, -slip, -slip)
+            bounds_upper += (upper[i], slip, slip)
+        self._lower[: 3 * N] = bounds_lower
+        self._upper[: 3 * N] = bounds_upper
+        if holding != self._G_holding:
+            self._G[:3] = np.tile(np.eye(3), N) * np.repeat(holding, 3)[None, :]
+            self._G_holding = holding
+
+    def _set_facets(self, mus: list) -> None:
+        """The facet rows, which change only with μ."""
+        rows = np.repeat(self._facet_rows[None], self.n_contacts, axis=0)  # (N, n_edges, 3)
+        rows[:, :, 0] *= np.array(mus)[:, None]
+        self._A.flat[self._A_index] = rows.ravel()
+
     def solve(
         self,
         F_des: np.ndarray,
@@ -363,6 +399,12 @@ class ContactForceQp:
         f_max: np.ndarray | None = None,
     ) -> ForceQpSolution:
         """Solves (12) for this tick; without ``f_prev``, remembers the result as the next f_prev.
+
+        Measured on this project's 2-core machine (shared; medians of 2000 calls), the
+        ``qp_solve`` of :func:`drake_gait.bench.micro_benchmarks` takes 0.094-0.096 ms, where
+        Drake's OsqpSolver took 0.27-0.38 ms (alternating call by call with it, 115-124 µs
+        against 274-292 µs). DAQP's update and solve are ~8 µs of that; the rest is the Python
+        that builds H, h and the bounds and recovers λ.
 
         Args:
             F_des: (6,) wrench the fingers must apply to the object (paper order, W).
@@ -383,7 +425,7 @@ class ContactForceQp:
             f_max: (N,) maximum normal force [N] of each active finger (extension; inf: no
                 bound; None: none at all). A bound below ``f_min`` wins.
         """
-        N, n_edges = self.n_contacts, self.n_edges
+        N = self.n_contacts
         f_prev = self._checked_f_prev(f_prev)
         G = None
         try:
@@ -402,83 +444,139 @@ class ContactForceQp:
             for i in range(N):
                 if not holding[i]:
                     # A breaking finger is out of contact: its tactile point, normal and
-                    # friction may be undefined (NaN) and, with λ_i = 0, do not matter.
+                    # friction may be undefined (NaN) and, with f_i = 0, do not matter.
                     points[i], normals[i], mus[i] = p_O, (0.0, 0.0, 1.0), 0.0
             f_min = float(f_min)
             f_max = () if f_max is None else tuple(
                 np.asarray(f_max, dtype=float).reshape(N).tolist())
-            if not all(map(math.isfinite, [*p_O, *(x for p in points for x in p)])):
+            F = F_des.tolist()
+            # A sum of floats is NaN or ±inf if any of them is (or if it overflows, ~1e308,
+            # which would overflow G's products anyway): one check for many values.
+            if not math.isfinite(sum(p_O) + sum(map(sum, points))):
                 raise ValueError("non-finite contact point or object origin")
-            if not (np.isfinite(F_des).all() and math.isfinite(f_min)
-                    and all(not math.isnan(b) for b in f_max)):
+            if not (math.isfinite(sum(F)) and math.isfinite(f_min)
+                    and not any(map(math.isnan, f_max))):
                 G = self._grasp_map(points, p_O, holding)
                 raise ValueError("non-finite F_des or f_min, or NaN f_max")
             # Rejects non-finite or zero normals and bad mu.
-            edges = [_pyramid_edges(n, m, n_edges) for n, m in zip(normals, mus)]
+            frames = [_contact_frame(n, m) for n, m in zip(normals, mus)]
         except (ValueError, TypeError):
             return self._failure(F_des, G, f_prev)
 
-        a1, a2, _ = self.alpha
         remember = f_prev is None
-        if remember:
-            f_prev_flat = self._f_prev.reshape(-1)
-        elif np.isfinite(f_prev).all():
-            f_prev_flat = f_prev.reshape(-1)
-        else:
+        f_prev_list = (self._f_prev if remember else f_prev).reshape(-1).tolist()
+        if not math.isfinite(sum(f_prev_list)):
             return self._failure(F_des, self._grasp_map(points, p_O, holding), f_prev)
-
-        # G B column by column, without forming G or B: the force rows of edge k of contact i
-        # are the edge e_ik itself, the torque rows p_OC_i × e_ik (zero for a breaking finger,
-        # whose columns of G the paper zeroes).
-        columns = []
-        ox, oy, oz = p_O
-        for (px, py, pz), pyramid, held in zip(points, edges, holding):
-            x, y, z = px - ox, py - oy, pz - oz
-            columns += [
-                (ex, ey, ez, y * ez - z * ey, z * ex - x * ez, x * ey - y * ex) if held
-                else (0.0,) * 6
-                for ex, ey, ez in pyramid
-            ]
-        GB = np.array(columns).T
-        E = np.array(edges)  # (N, n_edges, 3): B_i = E[i]ᵀ
-        # BᵀB is block diagonal with blocks E_i E_iᵀ; Bᵀ f_prev stacks E_i f_prev_i.
-        self._BtB.flat[self._BtB_blocks] = (E @ E.transpose(0, 2, 1)).ravel()
-        self._force_cost.evaluator().UpdateCoefficients(
-            2.0 * (a1 + a2) * self._BtB,
-            -2.0 * a2 * (E @ f_prev_flat.reshape(N, 3, 1)).ravel(),
-            a2 * float(f_prev_flat @ f_prev_flat),
-            is_convex=True,
-        )
-        self._wrench_A[:, : N * n_edges] = GB
-        self._wrench.evaluator().UpdateCoefficients(self._wrench_A, F_des)
-        key = (active.tobytes(), tuple(mus), f_min, f_max)
-        if key != self._bounds_key:
-            mu = np.array(mus)
-            self._ub = np.where(np.repeat(active, n_edges), np.inf, 0.0)
-            self._bounds.evaluator().set_bounds(np.zeros(N * n_edges), self._ub)
-            # n_i · f_i = n_i · B_i λ_i, and every unit edge of a pyramid about n_i has the
-            # normal component 1 / sqrt(1 + mu_i²).
-            normal_rows = self._finger_rows * (1.0 / np.sqrt(1.0 + mu * mu))[:, None]
-            squeeze_ub = np.array(f_max) if f_max else np.full(N, np.inf)
-            squeeze_ub = np.where(active, np.maximum(squeeze_ub, 0.0), np.inf)
-            squeeze_lb = np.where(active & (f_min > 0), np.minimum(f_min, squeeze_ub), -np.inf)
-            self._squeeze.evaluator().UpdateCoefficients(normal_rows, squeeze_lb, squeeze_ub)
+        key = (holding, f_min, f_max, [m > 0.0 for m in mus])
+        bounds_changed = key != self._bounds_key
+        if bounds_changed:
+            self._set_bounds(holding, f_min, f_max, mus)
             self._bounds_key = key
-        ub = self._ub
+        facets_changed = mus != self._facets_key
+        if facets_changed:
+            self._set_facets(mus)
+            self._facets_key = mus
+
+        # (G R)ᵀ row by row, in floats: finger i's rows are [e; p_OC_i × e] for its frame's
+        # axes e = n, t1, t2 (zero for a breaking finger, whose columns of G the paper zeroes);
+        # Rᵀ f_prev, f_prev in the contact frames; and G's torque entries.
+        columns = []
+        y_prev = []
+        torques = []
+        skew = self._skew
+        ox, oy, oz = p_O
+        for i, ((px, py, pz), frame, held) in enumerate(zip(points, frames, holding)):
+            if not held:
+                columns += ((0.0,) * 6,) * 3
+                y_prev += (0.0, 0.0, 0.0)
+                torques += (0.0,) * 6
+                continue
+            arm = x, y, z = px - ox, py - oy, pz - oz
+            fx, fy, fz = f_prev_list[3 * i: 3 * i + 3]
+            for ex, ey, ez in frame:
+                columns.append((ex, ey, ez, y * ez - z * ey, z * ex - x * ez, x * ey - y * ex))
+                y_prev.append(ex * fx + ey * fy + ez * fz)
+            torques += [sign * arm[axis] for axis, sign in skew]
+        GR_T = np.array(columns)  # (3N, 6), C-ordered: GR_T @ GR_T.T is the fast product
+        a1, a2, a3 = self.alpha
+        H = GR_T @ GR_T.T
+        H *= 2.0 * a3
+        H += self._ridge
+        h = GR_T @ F_des
+        h *= -2.0 * a3
+        if a2 != 0.0:
+            h -= (2.0 * a2) * np.array(y_prev)
 
         try:
-            self._solver.Solve(self._prog, None, self._options, self._result)
-            solved = self._result.is_success()
-        except RuntimeError:
-            solved = False
-        lam = self._result.get_x_val()[: N * n_edges] if solved else None
-        if not solved or not np.isfinite(lam).all():
+            # sense resets the active set: every solve starts cold (see the class docstring).
+            flag = self._daqp.update(
+                H=H, f=h, A=self._A if facets_changed else None,
+                bupper=self._upper if bounds_changed else None,
+                blower=self._lower if bounds_changed else None, sense=self._sense)
+            if flag >= 0:
+                y, _, flag, _ = self._daqp.solve()
+                y = y.tolist()
+        except (ValueError, RuntimeError):
+            flag = -1
+        # DAQP returns NaN with a success flag for NaN data (checked as the inputs were).
+        if flag < 1 or not math.isfinite(sum(y)):
+            self._bounds_key = self._facets_key = None  # the workspace may be stale
             return self._failure(F_des, self._grasp_map(points, p_O, holding), f_prev)
-        # ADMM meets bounds only to eps; project so λ >= 0 and inactive λ == 0 hold exactly.
-        lam = np.minimum(np.maximum(lam, 0.0), ub)
-        f = (lam.reshape(N, 1, n_edges) @ E).reshape(N, 3)  # f_i = B_i λ_i
-        delta = F_des - self._grasp_map(points, p_O, holding) @ f.reshape(-1)
+
+        lam, f = self._pyramid_coordinates(y, frames, mus, holding)
+        self._G.flat[self._G_index] = torques
+        delta = F_des - self._G @ f.reshape(-1)
         if remember:
             self._f_prev = f.copy()
             self._lam_prev = lam.copy()
         return ForceQpSolution(True, f, lam, delta)
+
+    def _pyramid_coordinates(self, y: list, frames, mus, holding):
+        """λ >= 0 of (12d) for the solver's y (3N floats, the forces in the contact frames),
+        and f = B λ (N, 3).
+
+        On the plane n·f = 1 finger i's pyramid is the regular polygon with vertices
+        ``n + mu t_k`` (edge k scaled by sqrt(1 + mu²)) around its centre n; ``p = f / (n·f)``
+        lies in the triangle (centre, vertex k, vertex k+1) of the sector k its tangential
+        angle falls in, and its barycentric coordinates (c, a, b) there, with the centre
+        spread evenly over all edges (Σ_k t_k = 0), give λ. Coordinates that rounding or the
+        solver's tolerance made negative are clipped, which moves f onto the pyramid: B λ is
+        returned as f.
+        """
+        n_edges, sectors = self.n_edges, self._sectors
+        per_radian = n_edges / (2.0 * math.pi)
+        lam = [0.0] * (self.n_contacts * n_edges)
+        f = [0.0] * (3 * self.n_contacts)
+        for i, ((n, t1, t2), m, held) in enumerate(zip(frames, mus, holding)):
+            j = 3 * i
+            normal, q1, q2 = y[j], y[j + 1], y[j + 2]
+            if not held or normal <= 0.0:
+                continue  # f_i = 0, λ_i = 0
+            weight = normal * math.sqrt(1.0 + m * m)
+            first = n_edges * i
+            if m <= 0.0:  # frictionless: the pyramid is the ray along n
+                lam[first:first + n_edges] = [weight / n_edges] * n_edges
+                f[j], f[j + 1], f[j + 2] = normal * n[0], normal * n[1], normal * n[2]
+                continue
+            k = int((math.atan2(q2, q1) % (2.0 * math.pi)) * per_radian)
+            if k >= n_edges:
+                k = n_edges - 1
+            k1, c0, s0, c1, s1 = sectors[k]
+            # p's tangential part (q1, q2) / (normal mu) = a t_k + b t_k+1.
+            r = self._inv_sin_sector / (normal * m)
+            a = (q1 * s1 - q2 * c1) * r
+            b = (q2 * c0 - q1 * s0) * r
+            a = a if a > 0.0 else 0.0
+            b = b if b > 0.0 else 0.0
+            if a + b > 1.0:  # just outside the facet: back onto it
+                a, b = a / (a + b), b / (a + b)
+            even = weight * max(1.0 - a - b, 0.0) / n_edges  # (a + b may round above 1)
+            lam[first:first + n_edges] = [even] * n_edges
+            lam[first + k] += weight * a
+            lam[first + k1] += weight * b
+            # f = B λ = normal (n + mu (a t_k + b t_k+1)).
+            u1, u2 = normal * m * (a * c0 + b * c1), normal * m * (a * s0 + b * s1)
+            f[j] = normal * n[0] + u1 * t1[0] + u2 * t2[0]
+            f[j + 1] = normal * n[1] + u1 * t1[1] + u2 * t2[1]
+            f[j + 2] = normal * n[2] + u1 * t1[2] + u2 * t2[2]
+        return np.array(lam), np.array(f).reshape(self.n_contacts, 3)

@@ -436,3 +436,197 @@ def test_explicit_f_prev_is_returned_on_failure():
     assert np.all(np.isnan(bad.lam))
     with pytest.raises(ValueError):
         qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=np.zeros(5))
+
+
+# --- the solver: agreement with independent references, failures ------------------------------
+
+
+def squeezed_reference(F_des, p_WC, n_W, p_WO, mu, active, f_prev, alpha, f_min, f_max,
+                       n_edges=4):
+    """The QP (12) with its squeeze rows lb <= n_i·f_i <= ub, by enumeration: for every set S of
+    fingers whose row is taken as an equality (at lb or at ub), an NNLS with that row as a
+    heavily weighted residual; the cheapest candidate that meets every row is the optimum
+    (the optimum's own active set is among those tried). Accurate to ~1e-7 N (the weight)."""
+    a1, a2, a3 = alpha
+    N = len(active)
+    mus = np.broadcast_to(mu, (N,))
+    G = grasp_map(np.where(active[:, None], p_WC, p_WO), p_WO) * np.repeat(active, 3)[None, :]
+    B = block_B(np.where(active[:, None], n_W, [0.0, 0.0, 1.0]), np.where(active, mus, 0.0),
+                n_edges)
+    keep = np.repeat(active, n_edges)
+    normal_rows = np.zeros((N, B.shape[1]))  # n_i · B_i λ_i = Σ_k λ_ik / sqrt(1 + mu_i²)
+    for i in range(N):
+        normal_rows[i, n_edges * i:n_edges * (i + 1)] = 1.0 / np.sqrt(1.0 + mus[i] ** 2)
+    ub = np.where(active, np.maximum(f_max, 0.0), np.inf)
+    lb = np.where(active, np.minimum(f_min, ub), -np.inf)
+    base_A = np.vstack([np.sqrt(a1) * B, np.sqrt(a2) * B, np.sqrt(a3) * G @ B])
+    base_y = np.concatenate([np.zeros(3 * N), np.sqrt(a2) * f_prev.reshape(-1),
+                             np.sqrt(a3) * F_des])
+    weight = 1e5
+    best = (np.inf, None)
+    fingers = np.flatnonzero(active)
+    for choice in np.ndindex(*(3,) * len(fingers)):  # 0: free, 1: at lb, 2: at ub
+        rows, targets = [], []
+        for i, c in zip(fingers, choice):
+            bound = (None, lb[i], ub[i])[c]
+            if c and not np.isfinite(bound):
+                break
+            if c:
+                rows.append(weight * normal_rows[i])
+                targets.append(weight * bound)
+        else:
+            A = np.vstack([base_A, *rows])[:, keep]
+            y = np.concatenate([base_y, targets])
+            lam = np.zeros(B.shape[1])
+            lam[keep] = nnls(A, y, maxiter=100 * A.shape[1])[0]
+            normal = normal_rows @ lam
+            if np.any(normal[active] < lb[active] - 1e-6) or np.any(normal > ub + 1e-6):
+                continue
+            f = (B @ lam).reshape(N, 3)
+            delta = F_des - G @ f.reshape(-1)
+            cost = a1 * np.sum(f**2) + a2 * np.sum((f - f_prev) ** 2) + a3 * delta @ delta
+            if cost < best[0]:
+                best = (cost, f)
+    return best
+
+
+def random_grasp(rng, tilt=0.15):
+    """Four contacts around the cylinder, normals tilted by up to ~tilt rad, origin off-axis."""
+    angles = np.array([0.0, 0.5, 1.0, 1.5]) * np.pi + rng.uniform(-0.4, 0.4, 4)
+    p_WC, n_W, p_WO = cylinder_grasp(angles, HEIGHT / 2 + rng.uniform(-0.03, 0.03, 4))
+    n_W = n_W + rng.uniform(-tilt, tilt, (4, 3))
+    n_W /= np.linalg.norm(n_W, axis=1, keepdims=True)
+    return p_WC, n_W, p_WO + rng.uniform(-0.005, 0.005, 3)
+
+
+@pytest.mark.parametrize("n_edges", [3, 4, 6, 8])
+def test_matches_nnls_tightly_and_f_is_B_lambda(n_edges):
+    """Without squeeze rows the NNLS reference is exact (an active-set method too): f* agrees
+    to 1e-8 N, for any pyramid, any μ (0 included) and a breaking finger; and the λ returned
+    reproduces f exactly through B."""
+    rng = np.random.default_rng(10 + n_edges)
+    qp = ContactForceQp(n_edges=n_edges, alpha=PAPER_ALPHA)
+    for k in range(25):
+        p_WC, n_W, p_WO = random_grasp(rng)
+        mu = [0.0, 0.3, 0.5, 1.0, 2.5][k % 5]
+        active = np.ones(4, dtype=bool)
+        if k % 4 == 0:
+            active[rng.integers(4)] = False
+        F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 0.5, 3),
+                                rng.normal(0, 0.02, 3)])
+        f_prev = rng.normal(0, 1.0, (4, 3))
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, active, f_prev=f_prev)
+        assert solution.success
+        _, f_ref = reference_solution(F_des, p_WC, n_W, p_WO, mu, active, f_prev, PAPER_ALPHA,
+                                      n_edges)
+        np.testing.assert_allclose(solution.f, f_ref, atol=1e-8)
+        assert_inside_pyramids(solution, n_W, mu, active, n_edges)
+        B = block_B(np.where(active[:, None], n_W, [0.0, 0.0, 1.0]), mu, n_edges)
+        np.testing.assert_allclose(B @ solution.lam, solution.f.reshape(-1), atol=1e-12)
+        assert np.all(solution.lam[~np.repeat(active, n_edges)] == 0.0)
+    assert qp.failures == 0
+
+
+def test_matches_enumerated_reference_with_squeeze_and_caps():
+    """With the squeeze margin f_min and caps f_max (the controller's every tick), f* agrees
+    with the enumeration reference to its accuracy, and the rows hold to 1e-9 N."""
+    rng = np.random.default_rng(20)
+    qp = ContactForceQp(alpha=PAPER_ALPHA)
+    for k in range(30):
+        p_WC, n_W, p_WO = random_grasp(rng)
+        mu = rng.uniform(0.3, 1.0)
+        active = np.ones(4, dtype=bool)
+        if k % 3 == 0:
+            active[rng.integers(4)] = False
+        f_max = np.full(4, np.inf)
+        if k % 2 == 0:
+            f_max[rng.integers(4)] = rng.uniform(0.0, 2.0)  # a finger being released
+        f_min = 1.0
+        F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 0.5, 3),
+                                rng.normal(0, 0.02, 3)])
+        f_prev = qp.f_prev
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, active, f_min=f_min, f_max=f_max)
+        assert solution.success
+        _, f_ref = squeezed_reference(F_des, p_WC, n_W, p_WO, mu, active, f_prev, PAPER_ALPHA,
+                                      f_min, f_max)
+        np.testing.assert_allclose(solution.f, f_ref, atol=1e-6)
+        normal = np.einsum("ij,ij->i", solution.f, n_W)[active]
+        cap = np.maximum(f_max, 0.0)[active]
+        assert np.all(normal >= np.minimum(f_min, cap) - 1e-9)
+        assert np.all(normal <= cap + 1e-9)
+        assert_inside_pyramids(solution, n_W, mu, active)
+    assert qp.failures == 0
+
+
+def test_reused_workspace_matches_fresh_solves():
+    """One object solving a sequence whose active set, caps and geometry change tick to tick
+    gives what a fresh object gives for each (nothing stale is left in the workspace)."""
+    rng = np.random.default_rng(30)
+    qp = ContactForceQp()
+    for k in range(30):
+        p_WC, n_W, p_WO = random_grasp(rng)
+        active = np.ones(4, dtype=bool)
+        if k % 5 < 4:
+            active[k % 5] = False  # each finger breaking in turn, then none
+        f_max = None if k % 3 else np.where(rng.random(4) < 0.3, rng.uniform(0, 2, 4), np.inf)
+        f_min = [0.0, 1.0][k % 2]
+        F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 0.5, 3),
+                                rng.normal(0, 0.02, 3)])
+        f_prev = rng.normal(0, 1.0, (4, 3))
+        args = (F_des, p_WC, n_W, p_WO, 0.5, active)
+        kwargs = dict(f_min=f_min, f_prev=f_prev, f_max=f_max)
+        reused, fresh = qp.solve(*args, **kwargs), ContactForceQp().solve(*args, **kwargs)
+        assert reused.success and fresh.success
+        np.testing.assert_allclose(reused.f, fresh.f, atol=1e-12)
+
+
+def test_solver_failure_is_reported_and_recovers():
+    """A solve the solver gives up on (here its iteration limit) returns success=False and the
+    previous forces rather than a partial answer, and does not poison the next solve."""
+    p_WC, n_W, p_WO = cylinder_grasp()
+    F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, -0.05])
+    qp = ContactForceQp(solver_options={"iter_limit": 1})
+    bad = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
+    assert not bad.success and qp.failures == 1
+    np.testing.assert_array_equal(bad.f, 0.0)
+    good = ContactForceQp().solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
+    assert good.success
+    qp._daqp.settings = {"iter_limit": 10000}
+    again = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
+    assert again.success and qp.failures == 1
+    np.testing.assert_allclose(again.f, good.f, atol=1e-12)
+
+
+@pytest.mark.parametrize("flag, x", [(-1, np.zeros(12)), (1, np.full(12, np.nan))])
+def test_infeasible_or_nan_solver_answer_is_a_failure(flag, x):
+    """An exit flag of infeasibility, or NaN reported as optimal (which DAQP does for NaN data),
+    is a failure that returns the previous forces."""
+
+    class Stub:
+        def update(self, **kwargs):
+            return 0
+
+        def solve(self):
+            return x, 0.0, flag, {}
+
+    p_WC, n_W, p_WO = cylinder_grasp()
+    F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
+    qp = ContactForceQp()
+    good = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    qp._daqp, real = Stub(), qp._daqp
+    bad = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    assert not bad.success and qp.failures == 1
+    np.testing.assert_array_equal(bad.f, good.f)
+    np.testing.assert_array_equal(bad.lam, good.lam)
+    qp._daqp = real
+    assert qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE).success
+
+
+def test_finite_but_overflowing_input_fails_softly():
+    p_WC, n_W, p_WO = cylinder_grasp()
+    qp = ContactForceQp()
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = qp.solve(np.array([0.0, 0.0, 1e300, 0.0, 0.0, 0.0]), p_WC, n_W, p_WO, 1.0,
+                       ALL_ACTIVE)
+    assert not bad.success and qp.failures == 1
+    np.testing.assert_array_equal(bad.f, 0.0)
