@@ -136,45 +136,44 @@ class GaitLp:
         g = np.asarray(g, dtype=float).reshape(3)
         rows = np.asarray(a, dtype=float).reshape(-1, 3)
         qdot_prev = np.asarray(qdot_prev, dtype=float).reshape(3)
-        lb, ub = qdot_prev - sigma, qdot_prev + sigma
-        if sigma_brake > 0.0:
-            slower_down = np.maximum(qdot_prev - sigma_brake, np.minimum(lb, 0.0))
-            slower_up = np.minimum(qdot_prev + sigma_brake, np.maximum(ub, 0.0))
-            lb = np.where(qdot_prev > 0.0, slower_down, lb)
-            ub = np.where(qdot_prev < 0.0, slower_up, ub)
-        lb = np.maximum(qdot_min, lb)
-        ub = np.minimum(qdot_max, ub)
-        # NaN anywhere in the bounds reaches lb or ub; infinite (8b) limits are fine as long
-        # as (8d) makes the box finite, which also keeps the LP bounded.
-        if len(rows) > 2 or not np.isfinite(np.concatenate((g, rows.ravel(), lb, ub))).all() \
-                or (lb > ub).any():
+        box = _box(qdot_prev.tolist(), qdot_min, qdot_max, sigma, sigma_brake)
+        # NaN anywhere reaches the box or g; infinite (8b) limits are fine as long as (8d)
+        # makes the box finite, which also keeps the LP bounded.
+        if len(rows) > 2 or box is None or not np.isfinite(np.concatenate((g, rows.ravel()))).all():
             return self._fail(g, qdot_prev)
+        lb, ub = box
 
         basis = orthonormal_rows(rows)
         # Decide exactly, before the solver's tolerances can blur it, whether the constraint
         # set meets the box: a plane (one row) by the span of a_hat . qdot over the box, a line
         # (two rows) by the interval of its parameter inside the box.
         if len(basis) == 1:
-            a_hat = basis[0]
-            a_lb, a_ub = a_hat * lb, a_hat * ub
-            if np.minimum(a_lb, a_ub).sum() > 0.0 or np.maximum(a_lb, a_ub).sum() < 0.0:
+            a_hat = basis[0].tolist()
+            if sum(min(a * lo, a * hi) for a, lo, hi in zip(a_hat, lb, ub)) > 0.0 or \
+                    sum(max(a * lo, a * hi) for a, lo, hi in zip(a_hat, lb, ub)) < 0.0:
                 return self._fail(g, qdot_prev)
         elif len(basis) == 2:
-            d = cross3(basis[0], basis[1])
-            d_hat = d / math.sqrt(d @ d)
+            (ax, ay, az), (bx, by, bz) = basis.tolist()
+            dx, dy, dz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+            norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+            d_hat = (dx / norm, dy / norm, dz / norm)
             interval = _line_interval(d_hat, lb, ub)
             if interval is None:
                 return self._fail(g, qdot_prev)
-            slope = float(g @ d_hat)
+            gx, gy, gz = g.tolist()
+            slope = gx * d_hat[0] + gy * d_hat[1] + gz * d_hat[2]
             if slope != 0.0:
                 # Two rows leave a line through the box, s d_hat for s in the interval: LP (8)
-                # is one-dimensional there and its optimum is found exactly without a solver.
+                # is one-dimensional there and its optimum is found exactly without a solver
+                # (in floats: inside the control loop each numpy call costs several µs).
                 rows = _checked_clearance(clearance)
                 if rows is None:
                     return self._fail(g, qdot_prev)
                 s = _best_on_line(math.copysign(1.0, slope), *interval, d_hat, *rows)
-                qdot = np.minimum(np.maximum(s * d_hat, lb), ub)
-                return GaitLpSolution(success=True, qdot_des=qdot, quality_rate=float(g @ qdot))
+                qdot = [min(max(s * d, lo), hi) for d, lo, hi in zip(d_hat, lb, ub)]
+                return GaitLpSolution(success=True, qdot_des=np.array(qdot),
+                                      quality_rate=gx * qdot[0] + gy * qdot[1] + gz * qdot[2])
+        lb, ub = np.array(lb), np.array(ub)
 
         # On the constraint set g . qdot equals g_t . qdot, g_t the part of g tangent to it.
         # The argmax ignores |g_t|, the solver's absolute optimality tolerances do not: eq.
@@ -211,6 +210,7 @@ class GaitLp:
             if len(basis) == 1:
                 qdot = _restore_equality(qdot, basis[0], lb, ub)
             else:
+                d_hat = np.array(d_hat)
                 qdot = np.clip(d_hat @ qdot, *interval) * d_hat
             if np.abs(basis @ qdot).max() > _CONSTRAINT_TOL:
                 return self._fail(g, qdot_prev)
@@ -264,6 +264,36 @@ def cross3(a, b) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+def _per_joint(x) -> list:
+    """A scalar or (3,) bound as three floats."""
+    return [float(x)] * 3 if isinstance(x, int | float) else np.broadcast_to(
+        np.asarray(x, dtype=float), (3,)).tolist()
+
+
+def _box(qdot_prev: list, qdot_min, qdot_max, sigma, sigma_brake: float):
+    """(lb, ub), three floats each: the box of (8b) and (8d) (with sigma_brake's slower
+    braking), or None when it is empty or not finite."""
+    lb, ub = [], []
+    for prev, low, high, step in zip(qdot_prev, _per_joint(qdot_min), _per_joint(qdot_max),
+                                     _per_joint(sigma)):
+        if not (math.isfinite(prev) and math.isfinite(step)):
+            return None
+        lo, hi = prev - step, prev + step
+        if sigma_brake > 0.0:
+            if prev > 0.0:
+                lo = max(prev - sigma_brake, min(lo, 0.0))
+            elif prev < 0.0:
+                hi = min(prev + sigma_brake, max(hi, 0.0))
+        if low != low or high != high:  # NaN limits: max and min would drop them
+            return None
+        lo, hi = max(low, lo), min(high, hi)
+        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+            return None
+        lb.append(lo)
+        ub.append(hi)
+    return lb, ub
+
+
 def _checked_clearance(clearance):
     """(C (m, 3), c (m,)) of the clearance rows (m = 0 for None), or None when they are not
     finite or more than the program has."""
@@ -285,7 +315,7 @@ def _best_on_line(sign: float, s_lo: float, s_hi: float, d_hat, C, c) -> float:
     The objective is concave and piecewise linear in s, so its maximum is at an end of the
     interval or at a kink: where a row's breach reaches zero, or where two rows' breaches
     cross. Each candidate is evaluated; the first of the best wins."""
-    e = (C @ d_hat).tolist()
+    e = [cx * d_hat[0] + cy * d_hat[1] + cz * d_hat[2] for cx, cy, cz in C.tolist()]
     c = c.tolist()
     candidates = [s_hi, s_lo] if sign > 0.0 else [s_lo, s_hi]
     for j, (e_j, c_j) in enumerate(zip(e, c)):

@@ -49,10 +49,6 @@ __all__ = [
 ]
 
 
-_PAPER_FROM_DRAKE = np.array([3, 4, 5, 0, 1, 2])
-"""Indices that reorder Drake's [rotational; translational] into the paper's order."""
-
-
 def _paper_vector(scale: float, values: tuple[float, ...]) -> np.ndarray:
     return scale * np.array(values, dtype=float)
 
@@ -104,12 +100,14 @@ class ImpedanceGains:
             # Frozen means the arrays must not be mutable through the instance either.
             value.flags.writeable = False
             object.__setattr__(self, name, value)
-        # Per-tick constants of saturate_error and integrate_error, derived once.
+        # Per-tick constants of the functions below, derived once, as float lists: they run
+        # every control tick on 6-vectors, where each numpy call costs several µs in the loop.
         bound = np.zeros(6)
         has_gain = self.I > 0
         bound[has_gain] = self.integral_limit[has_gain] / self.I[has_gain]
-        for name, value in (("_integral_bound", bound), ("_error_floor", -self.error_limit)):
-            value.flags.writeable = False
+        for name, value in (("_integral_bound", bound.tolist()), ("_K", self.K.tolist()),
+                            ("_B", self.B.tolist()), ("_I", self.I.tolist()),
+                            ("_error_bound", self.error_limit.tolist())):
             object.__setattr__(self, name, value)
 
     @classmethod
@@ -130,14 +128,14 @@ def saturate_error(e: np.ndarray, gains: ImpedanceGains, yaw: float) -> np.ndarr
     lagging turn) gives just that while the tilt stays small, so beyond the limit the rotation
     error becomes ``R_swing Rz(±limit)``: the desired orientation turned about z towards the
     actual one, and the tilt (the swing) is the object axis's, whatever the yaw."""
-    limit = gains.error_limit[5]
+    e = np.asarray(e, dtype=float).tolist()
+    limit = gains._error_bound[5]
     if abs(yaw) > limit:
         q = _quaternion(e[3:])
         swing = _turned_about_z(q, -2.0 * math.atan2(q[3], q[0]))
         taken_in = _turned_about_z(swing, math.copysign(limit, yaw))
-        e = np.concatenate([e[:3], _rotation_vector(taken_in)])
-    # np.minimum(np.maximum()) is np.clip without its ~4 µs of Python-level dispatch.
-    return np.minimum(np.maximum(e, gains._error_floor), gains.error_limit)
+        e[3:] = _rotation_vector(taken_in)
+    return np.array([min(max(x, -b), b) for x, b in zip(e, gains._error_bound)])
 
 
 def yaw_error(rotation_vector: np.ndarray, previous: float) -> float:
@@ -160,12 +158,12 @@ def _quaternion(rotation_vector) -> tuple[float, float, float, float]:
     return math.cos(0.5 * angle), k * x, k * y, k * z
 
 
-def _rotation_vector(q) -> np.ndarray:
+def _rotation_vector(q) -> list[float]:
     """The rotation vector of a unit quaternion (w, x, y, z), w >= 0: _quaternion's inverse."""
     w, x, y, z = q
     sin_half = math.sqrt(x * x + y * y + z * z)
     k = 2.0 if sin_half < 1e-12 else 2.0 * math.atan2(sin_half, w) / sin_half
-    return np.array([k * x, k * y, k * z])
+    return [k * x, k * y, k * z]
 
 
 def _turned_about_z(q, angle: float) -> tuple[float, float, float, float]:
@@ -194,8 +192,10 @@ def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
 def velocity_error(V_WO: SpatialVelocity, V_WOd: SpatialVelocity) -> np.ndarray:
     """The velocity error ``ė = ẋ_o - ẋ_des`` of eq. (11), (6,) in W, in the paper's order
     ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``)."""
-    # SpatialVelocity's coefficients are [w; v]: one subtraction, then the paper's order.
-    return (V_WO.get_coeffs() - V_WOd.get_coeffs())[_PAPER_FROM_DRAKE]
+    # SpatialVelocity's coefficients are [w; v]: the paper's order puts v first.
+    wx, wy, wz, vx, vy, vz = V_WO.get_coeffs().tolist()
+    dx, dy, dz, ux, uy, uz = V_WOd.get_coeffs().tolist()
+    return np.array([vx - ux, vy - uy, vz - uz, wx - dx, wy - dy, wz - dz])
 
 
 def integrate_error(
@@ -206,9 +206,10 @@ def integrate_error(
     The clamp keeps ``|I^d ∫e| <= gains.integral_limit`` per component; a row
     whose integral gain is zero contributes nothing, so its integral stays 0.
     """
-    integral = np.asarray(integral, dtype=float) + np.asarray(e, dtype=float) * float(dt)
-    bound = gains._integral_bound
-    return np.minimum(np.maximum(integral, -bound), bound)
+    dt = float(dt)
+    return np.array([min(max(i + x * dt, -b), b) for i, x, b in zip(
+        np.asarray(integral, dtype=float).tolist(), np.asarray(e, dtype=float).tolist(),
+        gains._integral_bound)])
 
 
 def impedance_wrench(
@@ -227,11 +228,12 @@ def impedance_wrench(
     The rotational feedforward is zero because the controller does not know
     the object's inertia; ``mass`` is the mass the controller believes.
     """
-    e = np.asarray(e, dtype=float)
-    e_dot = np.asarray(e_dot, dtype=float)
-    integral = np.asarray(integral, dtype=float)
-    feedforward = np.zeros(6)
-    feedforward[:3] = mass * np.asarray(a_WOd_translational, dtype=float)
-    feedforward[2] += mass * gravity
-    return feedforward - gains.B * e_dot - gains.K * e - gains.I * integral
-
+    ax, ay, az = np.asarray(a_WOd_translational, dtype=float).tolist()
+    feedforward = (mass * ax, mass * ay, mass * az + mass * gravity, 0.0, 0.0, 0.0)
+    return np.array([
+        f - b * ed - k * x - i * s
+        for f, b, ed, k, x, i, s in zip(
+            feedforward, gains._B, np.asarray(e_dot, dtype=float).tolist(), gains._K,
+            np.asarray(e, dtype=float).tolist(), gains._I,
+            np.asarray(integral, dtype=float).tolist())
+    ])

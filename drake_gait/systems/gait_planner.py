@@ -141,8 +141,9 @@ class FingerGaitPlanner(LeafSystem):
         self._hand = hand
         self._config = config
         self._timer = timer
-        self._Kv = np.broadcast_to(np.asarray(config.Kv, dtype=float), (N_JOINTS,))
-        self._Kf = np.broadcast_to(np.asarray(config.Kf, dtype=float), (N_JOINTS,))
+        # Per-joint gains of (9), as floats (the tick's torque is float arithmetic).
+        self._Kv = np.broadcast_to(np.asarray(config.Kv, dtype=float), (N_JOINTS,)).tolist()
+        self._Kf = np.broadcast_to(np.asarray(config.Kf, dtype=float), (N_JOINTS,)).tolist()
         self._lp = GaitLp()
         n_q = N_FINGERS * N_JOINTS
         self._others = [[i for i in range(N_FINGERS) if i != k] for k in range(N_FINGERS)]
@@ -297,11 +298,11 @@ class FingerGaitPlanner(LeafSystem):
         # rad in one gait, in all 10 runs of the headline campaign that fell short of a turn.
         # Without it such stuck gaits fell from 3.8 % to 0.7 % of the campaign's gaits, and
         # fingertips were off the surface no more often — measured.)
-        f_error = cfg.gait_normal_force - f_n[k]
-        tau = np.zeros(n_q)
-        tau[s] = (
-            self._Kv * (qdot_des - v[s]) + self._Kf * a * f_error + hand.gravity_compensation()[s]
-        )
+        f_error = cfg.gait_normal_force - float(f_n[k])
+        i = N_JOINTS * k
+        terms = zip(self._Kv, self._Kf, qdot_des.tolist(), v[s].tolist(), a.tolist(),
+                    hand.gravity_compensation()[s].tolist())
+        tau_k = [kv * (qd - vj) + kf * aj * f_error + N for kv, kf, qd, vj, aj, N in terms]
         if cfg.grasp_plane_stiffness > 0.0:
             # Extension of (9): a spring along the plane's normal pulls the fingertip back onto
             # the grasp plane. The velocity row above plans no motion off the plane, but (9)'s
@@ -309,7 +310,10 @@ class FingerGaitPlanner(LeafSystem):
             # pushed the fingertip up the cylinder by up to 16 mm in a gait, and the grasp
             # climbed to the cylinder's top edge in 58 s (measured).
             offset = n_plane @ (p_W[k] - X_WO.translation()) - grasp_height
-            tau[s] -= cfg.grasp_plane_stiffness * offset * (J.T @ n_plane)
+            pull = cfg.grasp_plane_stiffness * offset
+            tau_k = [t - pull * jn for t, jn in zip(tau_k, (J.T @ n_plane).tolist())]
+        tau = np.zeros(n_q)
+        tau[i : i + N_JOINTS] = tau_k
         return PlannerTick(tau, qdot_des, float(g @ qdot_des), k, failed, grasp_height)
 
     def _grasp_plane(self, context, X_WO, p_static) -> tuple[np.ndarray, float]:

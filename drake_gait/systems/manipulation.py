@@ -290,18 +290,28 @@ class ManipulationController(LeafSystem):
             v_tip = (J @ x[N_Q:].reshape(N_FINGERS, N_JOINTS, 1))[:, :, 0]
             force = force + np.where(active[:, None], self._config.contact_damping
                                      * (v_obj - v_tip), 0.0)
-        tau = hand.gravity_compensation() + (force[:, None, :] @ J).reshape(N_Q)  # J_kᵀ f_k
-        for k in range(N_FINGERS):
+        # τ = N(q) + J_kᵀ f_k per finger, in floats (inside the loop each numpy call on these
+        # 3-vectors costs several µs).
+        tau = hand.gravity_compensation().tolist()
+        for k, (J_k, (fx, fy, fz)) in enumerate(zip(J.tolist(), force.tolist())):
             if k == I_b:
                 # The breaking finger: the planner's torque replaces this one.
-                tau[N_JOINTS * k : N_JOINTS * (k + 1)] = 0.0
-            elif not active[k]:
+                tau[N_JOINTS * k : N_JOINTS * (k + 1)] = (0.0, 0.0, 0.0)
+                continue
+            if not active[k]:
                 n = self._closing_direction(k, last_normal[k], p_WO)
-                if n is not None:
-                    R_WT = hand.fingertip_frames()[1][k]
-                    p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
-                    tau[N_JOINTS * k : N_JOINTS * (k + 1)] += (
-                        self._config.gait_normal_force * n) @ hand.jacobian(k, p_TQ)
+                if n is None:
+                    continue
+                R_WT = hand.fingertip_frames()[1][k]
+                p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
+                (fx, fy, fz), J_k = (self._config.gait_normal_force * n).tolist(), \
+                    hand.jacobian(k, p_TQ).tolist()
+            (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = J_k
+            i = N_JOINTS * k
+            tau[i] += fx * a0 + fy * b0 + fz * c0
+            tau[i + 1] += fx * a1 + fy * b1 + fz * c1
+            tau[i + 2] += fx * a2 + fy * b2 + fz * c2
+        tau = np.array(tau)
         return _Tick(tau, F_des, np.array(f), integral_new, last_normal_new, fault, release_load,
                      yaw)
 
