@@ -39,11 +39,16 @@ __all__ = [
 ]
 
 
-_UNIT_Z = np.array([0.0, 0.0, 1.0])
+_FLOAT = np.dtype(float)
+_BOOL = np.dtype(bool)
+_INF = math.inf
+_sqrt = math.sqrt
 
-# The pyramids and the grasp map are rebuilt every control tick for four contacts, so they are
-# written in plain floats: each numpy call on a 3-vector costs ~1 µs and the array version of
-# this geometry took ~45 µs a tick (np.cross alone ~20 µs a call), the float version ~15 µs.
+# The QP runs every 2 ms control tick, between physics steps that evict the CPU caches: there,
+# each small numpy call (np.array, reshape, @ on 3-vectors, isfinite, slicing...) costs 3-10 µs
+# while a float operation costs ~0.1 µs. So the per-contact geometry (pyramids, contact frames,
+# the grasp-map products, λ) is written in plain floats, and a solve makes only the numpy calls
+# DAQP's arrays and the returned arrays need.
 
 
 def _tangent_basis(n: tuple) -> tuple[tuple, tuple]:
@@ -58,7 +63,7 @@ def _tangent_basis(n: tuple) -> tuple[tuple, tuple]:
     the cross product is never ill-conditioned.
     """
     nx, ny, nz = n
-    t1 = (0.0, -nz, ny) if abs(nz) >= 0.9 else (-ny, nx, 0.0)  # x × n, z × n
+    t1 = (0.0, -nz, ny) if nz >= 0.9 or nz <= -0.9 else (-ny, nx, 0.0)  # x × n, z × n
     norm = math.sqrt(t1[0] * t1[0] + t1[1] * t1[1] + t1[2] * t1[2])
     ax, ay, az = t1[0] / norm, t1[1] / norm, t1[2] / norm
     return (ax, ay, az), (ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax)
@@ -160,17 +165,24 @@ class ForceQpSolution:
     delta: np.ndarray
 
 
-def _contact_frame(n_W, mu: float) -> tuple[tuple, tuple, tuple]:
-    """The unit normal and the tangents (n, t1, t2) of :func:`_tangent_basis` (float
-    3-tuples); ValueError on a non-finite or zero normal or a bad mu, as :func:`_pyramid_edges`."""
-    nx, ny, nz = n_W
-    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if not (math.isfinite(norm) and norm >= 1e-9):
-        raise ValueError(f"contact normals must be finite nonzero 3-vectors, got {n_W}")
-    if not (math.isfinite(mu) and mu >= 0):
-        raise ValueError(f"friction coefficients must be finite and >= 0, got {mu}")
-    n = (nx / norm, ny / norm, nz / norm)
-    return (n, *_tangent_basis(n))
+def _float_rows(x, n: int) -> list:
+    """x as n lists of 3 floats; ValueError if it has another size. An (n, 3) float array, the
+    usual input, takes one numpy call (see the note above)."""
+    if type(x) is not np.ndarray or x.dtype is not _FLOAT or x.shape != (n, 3):
+        x = np.asarray(x, dtype=float).reshape(n, 3)
+    return x.tolist()
+
+
+def _float_list(x, n: int) -> list:
+    """x as a list of n floats; ValueError if it has another size (one numpy call for an (n,)
+    float array)."""
+    if type(x) is not np.ndarray or x.dtype is not _FLOAT or x.shape != (n,):
+        x = np.asarray(x, dtype=float).reshape(n)
+    return x.tolist()
+
+
+_ZEROS_3 = (0.0, 0.0, 0.0)
+_ZEROS_18 = (0.0,) * 18  # a breaking finger's three rows of (G R)ᵀ
 
 
 class ContactForceQp:
@@ -264,8 +276,8 @@ class ContactForceQp:
         self.failures = 0
         N, n_edges = self.n_contacts, self.n_edges
         n_y, n_rows = 3 * N, N * n_edges
-        self._f_prev = np.zeros((N, 3))
-        self._lam_prev = np.zeros(N * n_edges)
+        # The previous solution, kept as the Python floats a solve works in.
+        self.reset()
 
         # Per-sector constants of the pyramid: sector k (between edges k and k+1) holds k+1
         # and both edges' directions (cos, sin); facet k's middle direction.
@@ -273,6 +285,7 @@ class ContactForceQp:
         self._sectors = [((k + 1) % n_edges, cos[k], sin[k], cos[(k + 1) % n_edges],
                           sin[(k + 1) % n_edges]) for k in range(n_edges)]
         self._inv_sin_sector = 1.0 / math.sin(2.0 * math.pi / n_edges)
+        self._per_radian = n_edges / (2.0 * math.pi)
         facets = 2.0 * np.pi * (np.arange(n_edges) + 0.5) / n_edges
         # Finger i's facet rows act on its y_i (columns 3i..3i+2): [mu_i cos(π/n_edges),
         # -cos φ_k, -sin φ_k]; only the first column depends on μ.
@@ -284,15 +297,22 @@ class ContactForceQp:
         self._A_index = ((n_edges * block + row) * n_y + 3 * block + col).ravel()
         # G of (12c) for Δ = F_des - G f, kept as grasp_map builds it: its force rows (identity
         # blocks, zero for a breaking finger) change only with the active set; each solve
-        # scatters finger i's six torque entries, the skew matrix [p_OC_i]× (p_OC × f =
-        # [p_OC]× f), listed as (row, column, axis of p_OC, sign).
+        # writes its torque rows, the skew matrices [p_OC_i]× (p_OC × f = [p_OC]× f), in one
+        # slice assignment through this flat view.
         self._G = np.zeros((6, n_y))
-        skew = [(3, 1, 2, -1.0), (3, 2, 1, 1.0), (4, 0, 2, 1.0), (4, 2, 0, -1.0),
-                (5, 0, 1, -1.0), (5, 1, 0, 1.0)]
-        self._G_index = [r * n_y + 3 * i + c for i in range(N) for r, c, _, _ in skew]
-        self._skew = [(axis, sign) for _, _, axis, sign in skew]
-        a1, a2, _ = self.alpha
+        self._G_torque = self._G.reshape(-1)[3 * n_y:]  # rows 3-5, flat
+        # H = 2 α3 (G R)ᵀ G R + 2 (α1 + α2) I and h = -2 α3 (G R)ᵀ F_des - 2 α2 Rᵀ f_prev keep
+        # this order of operations and these BLAS products: f* is sensitive to H's and h's
+        # last bits (one-ulp changes of their entries moved it by up to 1e-8 N on random
+        # instances), so any reordering changes the solution by more than rounding. Each solve
+        # writes (G R)ᵀ into _GR_T (one slice assignment) and H into _H in place.
+        a1, a2, a3 = self.alpha
         self._ridge = 2.0 * (a1 + a2) * np.eye(n_y)
+        self._scale_H, self._scale_F, self._scale_prev = 2.0 * a3, -2.0 * a3, 2.0 * a2
+        self._GR_T_flat = np.zeros(6 * n_y)
+        self._GR_T = self._GR_T_flat.reshape(n_y, 6)
+        self._GR = self._GR_T.T
+        self._H = np.zeros((n_y, n_y))
         # Bounds [y; facet rows] and constraint types (all inequalities). The simple bounds
         # change only with the active set, μ = 0 or not, f_min and f_max, the facet rows only
         # with μ: each is rewritten (and handed to DAQP) only when those change.
@@ -315,22 +335,20 @@ class ContactForceQp:
     @property
     def f_prev(self) -> np.ndarray:
         """The previous solution's forces (N, 3), the f_prev of (12a); a copy."""
-        return self._f_prev.copy()
+        return np.array(self._f_prev).reshape(self.n_contacts, 3)
 
     def reset(self) -> None:
         """Forget f_prev (the α2 term then pulls towards zero force)."""
-        self._f_prev = np.zeros((self.n_contacts, 3))
-        self._lam_prev = np.zeros(self.n_contacts * self.n_edges)
+        self._f_prev = [0.0] * (3 * self.n_contacts)  # f, flat
+        self._lam_prev = [0.0] * (self.n_contacts * self.n_edges)
 
-    def _failure(
-        self, F_des: np.ndarray, G: np.ndarray | None, f_prev: np.ndarray | None
-    ) -> ForceQpSolution:
+    def _failure(self, F_des, G: np.ndarray | None, f_prev: list | None) -> ForceQpSolution:
         self.failures += 1
         if f_prev is None:
-            f, lam = self._f_prev.copy(), self._lam_prev.copy()
+            f, lam = self.f_prev, np.array(self._lam_prev)
         else:
             # The caller owns the memory and gave only forces: the λ behind them is unknown.
-            f, lam = f_prev.copy(), np.full(self.n_contacts * self.n_edges, np.nan)
+            f, lam = np.array(f_prev), np.full(self.n_contacts * self.n_edges, np.nan)
         delta = np.full(6, np.nan)
         F_des = np.asarray(F_des)
         if (
@@ -348,15 +366,23 @@ class ContactForceQp:
         G = grasp_map(points, p_O)
         return G if all(holding) else G * np.repeat(holding, 3)[None, :]
 
-    def _checked_f_prev(self, f_prev) -> np.ndarray | None:
+    def _checked_f_prev(self, f_prev) -> list | None:
+        """f_prev as N lists of 3 floats (None stays None); ValueError on a wrong size."""
         if f_prev is None:
             return None
+        N = self.n_contacts
+        if type(f_prev) is np.ndarray and f_prev.dtype is _FLOAT:
+            if f_prev.shape == (N, 3):
+                return f_prev.tolist()
+            if f_prev.shape == (3 * N,):
+                values = f_prev.tolist()
+                return [values[j:j + 3] for j in range(0, 3 * N, 3)]
         f_prev = np.array(f_prev, dtype=float)
-        if f_prev.size != 3 * self.n_contacts:
-            raise ValueError(f"f_prev must have {3 * self.n_contacts} entries, got {f_prev.size}")
-        return f_prev.reshape(self.n_contacts, 3)
+        if f_prev.size != 3 * N:
+            raise ValueError(f"f_prev must have {3 * N} entries, got {f_prev.size}")
+        return f_prev.reshape(N, 3).tolist()
 
-    def _set_bounds(self, holding: list, f_min: float, f_max: tuple, mus: list) -> None:
+    def _set_bounds(self, holding: list, f_min: float, f_max, mus: list) -> None:
         """The simple bounds on y and G's force rows: all that changes only with the active
         set, f_min, f_max and whether μ is zero."""
         N = self.n_contacts
@@ -381,10 +407,11 @@ class ContactForceQp:
             self._G_holding = holding
 
     def _set_facets(self, mus: list) -> None:
-        """The facet rows, which change only with μ."""
+        """The facet rows, which change only with μ, and each edge's scale sqrt(1 + μ²)."""
         rows = np.repeat(self._facet_rows[None], self.n_contacts, axis=0)  # (N, n_edges, 3)
         rows[:, :, 0] *= np.array(mus)[:, None]
         self._A.flat[self._A_index] = rows.ravel()
+        self._edge_scales = [math.sqrt(1.0 + m * m) for m in mus]
 
     def solve(
         self,
@@ -400,11 +427,18 @@ class ContactForceQp:
     ) -> ForceQpSolution:
         """Solves (12) for this tick; without ``f_prev``, remembers the result as the next f_prev.
 
-        Measured on this project's 2-core machine (shared; medians of 2000 calls), the
-        ``qp_solve`` of :func:`drake_gait.bench.micro_benchmarks` takes 0.094-0.096 ms, where
-        Drake's OsqpSolver took 0.27-0.38 ms (alternating call by call with it, 115-124 µs
-        against 274-292 µs). DAQP's update and solve are ~8 µs of that; the rest is the Python
-        that builds H, h and the bounds and recovers λ.
+        Measured on this project's 2-core machine (shared with a simulation campaign, so
+        absolute times drift by tens of per cent between runs), call by call against the
+        previous version of this method, whose f, λ and Δ this one reproduces bit for bit:
+        warm (four contacts on the 3 cm cylinder, f_prev the previous solution), 75-84 µs
+        median against 99-111 µs (-24 %); inside the closed loop (cylinder.yaml, the two
+        alternating tick by tick), 117-156 µs against 148-195 µs (-20 %). DAQP's update and
+        solve are ~14 µs of the warm time and ~55 µs of the in-loop time, the float code
+        another ~60 µs in the loop; around them the solve makes 20 numpy calls and
+        operations (a tolist per input array and one of DAQP's answer, four for H, three for
+        h, six for Δ and the returned arrays) where that version made 38, and 22 other C calls
+        (math, sum) where it made 67.
+        Drake's OsqpSolver, used before DAQP, took 0.27-0.38 ms warm.
 
         Args:
             F_des: (6,) wrench the fingers must apply to the object (paper order, W).
@@ -428,46 +462,90 @@ class ContactForceQp:
         N = self.n_contacts
         f_prev = self._checked_f_prev(f_prev)
         G = None
+        # The inputs become Python floats, each float array with one tolist() (the usual
+        # case; anything else is converted as np.asarray would), and are checked in floats.
         try:
-            F_des = np.asarray(F_des, dtype=float).reshape(-1)
-            if F_des.shape != (6,):
-                raise ValueError(f"F_des must have 6 entries, got {F_des.size}")
-            active = np.asarray(active, dtype=bool).reshape(N)
-            # The per-contact geometry is built in floats (see _tangent_basis).
-            holding = active.tolist()
-            p_O = np.asarray(p_WO, dtype=float).reshape(3).tolist()
-            points = np.asarray(p_WC, dtype=float).reshape(N, 3).tolist()
-            normals = np.asarray(n_W, dtype=float).reshape(N, 3).tolist()
-            mu = np.asarray(mu, dtype=float)
-            # (np.broadcast_to costs ~10 µs; a scalar μ, the usual case, needs none.)
-            mus = [float(mu)] * N if mu.ndim == 0 else np.broadcast_to(mu, (N,)).tolist()
-            for i in range(N):
-                if not holding[i]:
-                    # A breaking finger is out of contact: its tactile point, normal and
-                    # friction may be undefined (NaN) and, with f_i = 0, do not matter.
-                    points[i], normals[i], mus[i] = p_O, (0.0, 0.0, 1.0), 0.0
+            if type(F_des) is not np.ndarray or F_des.dtype is not _FLOAT or F_des.shape != (6,):
+                F_des = np.asarray(F_des, dtype=float).reshape(-1)
+                if F_des.shape != (6,):
+                    raise ValueError(f"F_des must have 6 entries, got {F_des.size}")
+            if type(active) is np.ndarray and active.dtype is _BOOL and active.shape == (N,):
+                holding = active.tolist()
+            else:
+                holding = np.asarray(active, dtype=bool).reshape(N).tolist()
+            p_O = _float_list(p_WO, 3)
+            points = _float_rows(p_WC, N)
+            normals = _float_rows(n_W, N)
+            if type(mu) is float:
+                mus = [mu] * N
+            else:
+                mu = np.asarray(mu, dtype=float)
+                mus = [float(mu)] * N if mu.ndim == 0 else np.broadcast_to(mu, (N,)).tolist()
+            if False in holding:
+                for i in range(N):
+                    if not holding[i]:
+                        # A breaking finger is out of contact: its tactile point, normal and
+                        # friction may be undefined (NaN) and, with f_i = 0, do not matter.
+                        points[i], normals[i], mus[i] = p_O, (0.0, 0.0, 1.0), 0.0
             f_min = float(f_min)
-            f_max = () if f_max is None else tuple(
-                np.asarray(f_max, dtype=float).reshape(N).tolist())
+            f_max = () if f_max is None else _float_list(f_max, N)
             F = F_des.tolist()
             # A sum of floats is NaN or ±inf if any of them is (or if it overflows, ~1e308,
             # which would overflow G's products anyway): one check for many values.
             if not math.isfinite(sum(p_O) + sum(map(sum, points))):
                 raise ValueError("non-finite contact point or object origin")
-            if not (math.isfinite(sum(F)) and math.isfinite(f_min)
-                    and not any(map(math.isnan, f_max))):
+            if not (math.isfinite(sum(F) + f_min) and not (f_max and any(map(math.isnan, f_max)))):
                 G = self._grasp_map(points, p_O, holding)
                 raise ValueError("non-finite F_des or f_min, or NaN f_max")
-            # Rejects non-finite or zero normals and bad mu.
-            frames = [_contact_frame(n, m) for n, m in zip(normals, mus)]
+
+            # Per finger, in floats: the contact frame R_i = [n t1 t2] (n normalised; a
+            # non-finite or zero normal or a bad μ is a failure, as in friction_pyramid);
+            # finger i's three rows of (G R)ᵀ, [e; p_OC_i × e] for e = n, t1, t2 (zero for a
+            # breaking finger, whose columns of G the paper zeroes); Rᵀ f_prev, f_prev in the
+            # contact frame; and finger i's columns of G's torque rows, [p_OC_i]×.
+            if f_prev is None:
+                it = iter(self._f_prev)
+                prev = zip(it, it, it)
+            else:
+                prev = f_prev
+            ox, oy, oz = p_O
+            frames, rows, y_prev, t3, t4, t5 = [], [], [], [], [], []
+            for (px, py, pz), (nx, ny, nz), m, held, (fx, fy, fz) in zip(
+                    points, normals, mus, holding, prev):
+                if not held:
+                    frames += (None,)
+                    rows += _ZEROS_18
+                    y_prev += _ZEROS_3
+                    t3 += _ZEROS_3
+                    t4 += _ZEROS_3
+                    t5 += _ZEROS_3
+                    continue
+                norm = _sqrt(nx * nx + ny * ny + nz * nz)
+                if not 1e-9 <= norm < _INF:  # (False for NaN)
+                    raise ValueError(
+                        f"contact normals must be finite nonzero 3-vectors, got {[nx, ny, nz]}")
+                if not 0.0 <= m < _INF:
+                    raise ValueError(f"friction coefficients must be finite and >= 0, got {m}")
+                n = nx, ny, nz = nx / norm, ny / norm, nz / norm
+                t1, t2 = _tangent_basis(n)
+                (ax, ay, az), (bx, by, bz) = t1, t2
+                frames += ((n, t1, t2),)
+                x, y, z = px - ox, py - oy, pz - oz
+                rows += (nx, ny, nz, y * nz - z * ny, z * nx - x * nz, x * ny - y * nx,
+                         ax, ay, az, y * az - z * ay, z * ax - x * az, x * ay - y * ax,
+                         bx, by, bz, y * bz - z * by, z * bx - x * bz, x * by - y * bx)
+                y_prev += (nx * fx + ny * fy + nz * fz, ax * fx + ay * fy + az * fz,
+                           bx * fx + by * fy + bz * fz)
+                t3 += (0.0, -z, y)
+                t4 += (z, 0.0, -x)
+                t5 += (-y, x, 0.0)
         except (ValueError, TypeError):
             return self._failure(F_des, G, f_prev)
 
-        remember = f_prev is None
-        f_prev_list = (self._f_prev if remember else f_prev).reshape(-1).tolist()
-        if not math.isfinite(sum(f_prev_list)):
+        if f_prev is not None and not math.isfinite(sum(map(sum, f_prev))):
             return self._failure(F_des, self._grasp_map(points, p_O, holding), f_prev)
-        key = (holding, f_min, f_max, [m > 0.0 for m in mus])
+        # (The bounds depend on μ only through μ > 0; μ itself rarely changes.)
+        key = (holding, f_min, f_max, mus)
         bounds_changed = key != self._bounds_key
         if bounds_changed:
             self._set_bounds(holding, f_min, f_max, mus)
@@ -477,35 +555,20 @@ class ContactForceQp:
             self._set_facets(mus)
             self._facets_key = mus
 
-        # (G R)ᵀ row by row, in floats: finger i's rows are [e; p_OC_i × e] for its frame's
-        # axes e = n, t1, t2 (zero for a breaking finger, whose columns of G the paper zeroes);
-        # Rᵀ f_prev, f_prev in the contact frames; and G's torque entries.
-        columns = []
-        y_prev = []
-        torques = []
-        skew = self._skew
-        ox, oy, oz = p_O
-        for i, ((px, py, pz), frame, held) in enumerate(zip(points, frames, holding)):
-            if not held:
-                columns += ((0.0,) * 6,) * 3
-                y_prev += (0.0, 0.0, 0.0)
-                torques += (0.0,) * 6
-                continue
-            arm = x, y, z = px - ox, py - oy, pz - oz
-            fx, fy, fz = f_prev_list[3 * i: 3 * i + 3]
-            for ex, ey, ez in frame:
-                columns.append((ex, ey, ez, y * ez - z * ey, z * ex - x * ez, x * ey - y * ex))
-                y_prev.append(ex * fx + ey * fy + ez * fz)
-            torques += [sign * arm[axis] for axis, sign in skew]
-        GR_T = np.array(columns)  # (3N, 6), C-ordered: GR_T @ GR_T.T is the fast product
-        a1, a2, a3 = self.alpha
-        H = GR_T @ GR_T.T
-        H *= 2.0 * a3
+        # H and h bit for bit as written in __init__: np.dot(a, a.T) is BLAS's syrk, as
+        # a @ a.T is, and h's scaling and subtraction round in floats exactly as numpy's
+        # elementwise operations would, without two more numpy calls.
+        GR_T, H = self._GR_T, self._H
+        self._GR_T_flat[:] = rows
+        np.dot(GR_T, self._GR, out=H)
+        H *= self._scale_H
         H += self._ridge
-        h = GR_T @ F_des
-        h *= -2.0 * a3
-        if a2 != 0.0:
-            h -= (2.0 * a2) * np.array(y_prev)
+        scale_F, scale_prev = self._scale_F, self._scale_prev
+        g = np.dot(GR_T, F_des).tolist()
+        if scale_prev != 0.0:
+            h = np.array([gj * scale_F - scale_prev * pj for gj, pj in zip(g, y_prev)])
+        else:
+            h = np.array([gj * scale_F for gj in g])
 
         try:
             # sense resets the active set: every solve starts cold (see the class docstring).
@@ -523,17 +586,19 @@ class ContactForceQp:
             self._bounds_key = self._facets_key = None  # the workspace may be stale
             return self._failure(F_des, self._grasp_map(points, p_O, holding), f_prev)
 
-        lam, f = self._pyramid_coordinates(y, frames, mus, holding)
-        self._G.flat[self._G_index] = torques
-        delta = F_des - self._G @ f.reshape(-1)
-        if remember:
-            self._f_prev = f.copy()
-            self._lam_prev = lam.copy()
-        return ForceQpSolution(True, f, lam, delta)
+        lam, f = self._pyramid_coordinates(y, frames, mus)
+        if f_prev is None:
+            self._f_prev, self._lam_prev = f, lam
+        # Δ with numpy's product, as F_des - grasp_map(...) @ f computes it: a sum in floats
+        # would round differently, and Δ's entries are often near zero.
+        self._G_torque[:] = t3 + t4 + t5
+        f = np.array(f)
+        delta = F_des - np.dot(self._G, f)
+        return ForceQpSolution(True, f.reshape(N, 3), np.array(lam), delta)
 
-    def _pyramid_coordinates(self, y: list, frames, mus, holding):
+    def _pyramid_coordinates(self, y: list, frames: list, mus: list) -> tuple[list, list]:
         """λ >= 0 of (12d) for the solver's y (3N floats, the forces in the contact frames),
-        and f = B λ (N, 3).
+        and f = B λ (3N floats); ``frames[i]`` is None for a breaking finger.
 
         On the plane n·f = 1 finger i's pyramid is the regular polygon with vertices
         ``n + mu t_k`` (edge k scaled by sqrt(1 + mu²)) around its centre n; ``p = f / (n·f)``
@@ -543,40 +608,42 @@ class ContactForceQp:
         solver's tolerance made negative are clipped, which moves f onto the pyramid: B λ is
         returned as f.
         """
-        n_edges, sectors = self.n_edges, self._sectors
-        per_radian = n_edges / (2.0 * math.pi)
-        lam = [0.0] * (self.n_contacts * n_edges)
-        f = [0.0] * (3 * self.n_contacts)
-        for i, ((n, t1, t2), m, held) in enumerate(zip(frames, mus, holding)):
-            j = 3 * i
-            normal, q1, q2 = y[j], y[j + 1], y[j + 2]
-            if not held or normal <= 0.0:
-                continue  # f_i = 0, λ_i = 0
-            weight = normal * math.sqrt(1.0 + m * m)
-            first = n_edges * i
-            if m <= 0.0:  # frictionless: the pyramid is the ray along n
-                lam[first:first + n_edges] = [weight / n_edges] * n_edges
-                f[j], f[j + 1], f[j + 2] = normal * n[0], normal * n[1], normal * n[2]
+        n_edges, sectors, per_radian = self.n_edges, self._sectors, self._per_radian
+        inv_sin_sector, two_pi = self._inv_sin_sector, 2.0 * math.pi
+        zeros = [0.0] * n_edges
+        lam, f = [], []
+        it = iter(y)
+        for frame, m, scale, normal, q1, q2 in zip(frames, mus, self._edge_scales, it, it, it):
+            if frame is None or normal <= 0.0:
+                lam += zeros  # f_i = 0, λ_i = 0
+                f += _ZEROS_3
                 continue
-            k = int((math.atan2(q2, q1) % (2.0 * math.pi)) * per_radian)
+            (nx, ny, nz), (ax, ay, az), (bx, by, bz) = frame
+            weight = normal * scale
+            if m <= 0.0:  # frictionless: the pyramid is the ray along n
+                lam += [weight / n_edges] * n_edges
+                f += (normal * nx, normal * ny, normal * nz)
+                continue
+            k = int((math.atan2(q2, q1) % two_pi) * per_radian)
             if k >= n_edges:
                 k = n_edges - 1
             k1, c0, s0, c1, s1 = sectors[k]
             # p's tangential part (q1, q2) / (normal mu) = a t_k + b t_k+1.
-            r = self._inv_sin_sector / (normal * m)
+            r = inv_sin_sector / (normal * m)
             a = (q1 * s1 - q2 * c1) * r
             b = (q2 * c0 - q1 * s0) * r
             a = a if a > 0.0 else 0.0
             b = b if b > 0.0 else 0.0
             if a + b > 1.0:  # just outside the facet: back onto it
                 a, b = a / (a + b), b / (a + b)
-            even = weight * max(1.0 - a - b, 0.0) / n_edges  # (a + b may round above 1)
-            lam[first:first + n_edges] = [even] * n_edges
-            lam[first + k] += weight * a
-            lam[first + k1] += weight * b
+            centre = 1.0 - a - b
+            part = [weight * (centre if centre > 0.0 else 0.0) / n_edges] * n_edges
+            part[k] += weight * a  # (centre clipped: a + b may round above 1)
+            part[k1] += weight * b
+            lam += part
             # f = B λ = normal (n + mu (a t_k + b t_k+1)).
             u1, u2 = normal * m * (a * c0 + b * c1), normal * m * (a * s0 + b * s1)
-            f[j] = normal * n[0] + u1 * t1[0] + u2 * t2[0]
-            f[j + 1] = normal * n[1] + u1 * t1[1] + u2 * t2[1]
-            f[j + 2] = normal * n[2] + u1 * t1[2] + u2 * t2[2]
-        return np.array(lam), np.array(f).reshape(self.n_contacts, 3)
+            f += (normal * nx + u1 * ax + u2 * bx,
+                  normal * ny + u1 * ay + u2 * by,
+                  normal * nz + u1 * az + u2 * bz)
+        return lam, f

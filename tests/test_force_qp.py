@@ -580,6 +580,81 @@ def test_reused_workspace_matches_fresh_solves():
         np.testing.assert_allclose(reused.f, fresh.f, atol=1e-12)
 
 
+def test_per_finger_friction_matches_nnls():
+    """μ given per finger, one of them frictionless, gives each finger its own pyramid."""
+    rng = np.random.default_rng(50)
+    qp = ContactForceQp(alpha=PAPER_ALPHA)
+    for k in range(8):
+        p_WC, n_W, p_WO = random_grasp(rng)
+        mu = np.roll([0.0, 0.5, 1.0, 2.5], k)
+        F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 0.5, 3),
+                                rng.normal(0, 0.02, 3)])
+        f_prev = rng.normal(0, 1.0, (4, 3))
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, ALL_ACTIVE, f_prev=f_prev)
+        assert solution.success
+        _, f_ref = reference_solution(F_des, p_WC, n_W, p_WO, mu, ALL_ACTIVE, f_prev, PAPER_ALPHA)
+        np.testing.assert_allclose(solution.f, f_ref, atol=1e-8)
+        np.testing.assert_allclose(block_B(n_W, mu) @ solution.lam, solution.f.reshape(-1),
+                                   atol=1e-12)
+    assert qp.failures == 0
+
+
+def test_other_input_types_and_layouts_give_the_same_solution():
+    """Lists, tuples, int and bool-like values, flat or (6, 1) layouts, a NumPy-scalar or
+    per-finger μ and a flat f_prev are converted rather than read directly: the same f, λ
+    and Δ, bit for bit, as the float arrays give."""
+    rng = np.random.default_rng(40)
+    p_WC, n_W, p_WO = random_grasp(rng)
+    p_WC[2] = n_W[2] = np.nan  # the breaking finger's undefined reading
+    F_des = np.array([0.3, -0.2, WEIGHT, 0.01, 0.0, -0.02])
+    active = np.array([True, True, False, True])
+    f_prev = rng.normal(0, 1.0, (4, 3))
+    f_max = np.array([np.inf, 2.0, np.inf, np.inf])
+    args = dict(F_des=F_des, p_WC=p_WC, n_W=n_W, p_WO=p_WO, mu=0.5, active=active, f_min=1.0,
+                f_prev=f_prev, f_max=f_max)
+    qp = ContactForceQp()
+    reference = qp.solve(**args)
+    assert reference.success
+    variants = [
+        dict(F_des=F_des.tolist(), p_WC=p_WC.tolist(), n_W=n_W.tolist(), p_WO=tuple(p_WO)),
+        dict(F_des=F_des.reshape(6, 1), p_WC=p_WC.reshape(-1), n_W=n_W.reshape(-1)),
+        dict(mu=np.float64(0.5), active=[1, 1, 0, 1], f_min=1, f_max=[np.inf, 2, np.inf, np.inf]),
+        dict(mu=np.full(4, 0.5), f_prev=f_prev.reshape(-1)),
+        dict(mu=[0.5], f_prev=f_prev.tolist(), p_WC=np.asfortranarray(p_WC)),
+    ]
+    for variant in variants:
+        solution = qp.solve(**{**args, **variant})
+        assert solution.success
+        np.testing.assert_array_equal(solution.f, reference.f)
+        np.testing.assert_array_equal(solution.lam, reference.lam)
+        np.testing.assert_array_equal(solution.delta, reference.delta)
+    assert qp.failures == 0
+
+
+def test_returned_arrays_are_the_callers():
+    """Writing into a returned solution (or into :attr:`f_prev`) changes neither the
+    remembered previous solution nor the next solve, on success or on failure."""
+    p_WC, n_W, p_WO = cylinder_grasp()
+    F_1 = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
+    F_2 = np.array([1.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
+    qp, twin = ContactForceQp(), ContactForceQp()
+    first = qp.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    twin.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    remembered = qp.f_prev
+    first.f[:] = 7.0
+    first.lam[:] = 7.0
+    qp.f_prev[:] = 7.0
+    np.testing.assert_array_equal(qp.f_prev, remembered)
+    bad = qp.solve(np.full(6, np.nan), p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    assert not bad.success
+    np.testing.assert_array_equal(bad.f, remembered)
+    bad.f[:] = 9.0
+    bad.lam[:] = 9.0
+    second, expected = (q.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE) for q in (qp, twin))
+    np.testing.assert_array_equal(second.f, expected.f)
+    np.testing.assert_array_equal(second.lam, expected.lam)
+
+
 def test_solver_failure_is_reported_and_recovers():
     """A solve the solver gives up on (here its iteration limit) returns success=False and the
     previous forces rather than a partial answer, and does not poison the next solve."""
