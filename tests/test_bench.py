@@ -8,8 +8,9 @@ import numpy as np
 from drake_gait import bench
 
 MICRO = {"planner_tick", "lp_solve", "analyzer_tick", "manipulation_tick", "qp_solve"}
-CLOSED_LOOP = {"controller_tick_ms", "sensing_tick_ms", "realtime_factor", "plant_only_realtime_factor", "ratio",
-               "closed_loop_wall_s", "plant_only_wall_s", "held", "gait_count"}
+CLOSED_LOOP = {"controller_tick_ms", "sensing_tick_ms", "realtime_factor",
+               "plant_only_realtime_factor", "ratio", "closed_loop_wall_s", "plant_only_wall_s",
+               "held", "gait_count", "time_step_s", "control_period_s"}
 
 
 def test_micro_benchmarks_time_every_piece():
