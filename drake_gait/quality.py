@@ -1,4 +1,5 @@
-"""Grasp-quality metrics of the paper's §3 and the quality rate of §4.2, in pure numpy.
+"""Grasp-quality metrics of the paper's §3 and the quality rate of §4.2, in plain floats behind
+functions that take anything numpy converts.
 
 Equation numbers are those of Fan et al., "Real-Time Finger Gaits Planning for Dexterous
 Manipulation". A hand has 4 fingers x 3 joints, so joint arrays are (4, 3) (finger, joint)
@@ -24,24 +25,75 @@ _COLLINEAR_REL_TOL = 1e-12
 _LIMIT_DISTANCE_FLOOR = 1e-9
 
 
+# Everything below is computed in plain floats: the analyzer runs it every control tick and the
+# planner every gaiting tick, on 3-vectors and 12 joints, and inside the control loop (the
+# physics step between ticks evicts the caches) each numpy call costs several µs, a float
+# operation ~0.1 µs. The public functions convert each argument once and call the float core
+# (the functions taking float lists), which the analyzer calls directly. Vectors are float
+# sequences (x, y, z).
+
+_FLOAT = np.dtype(float)
+
+_PARTNERS = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+"""The three fingers other than k, in increasing order (the order fixes the sign of their
+triangle's normal)."""
+
+
+def _floats(x, shape: tuple) -> list:
+    """x broadcast to ``shape``, flattened to a float list (one numpy call for a float array
+    already of that shape)."""
+    if type(x) is not np.ndarray or x.dtype is not _FLOAT or x.shape != shape:
+        x = np.broadcast_to(np.asarray(x, dtype=float), shape)
+    return (x if x.ndim == 1 else x.ravel()).tolist()
+
+
+def _rows(x, n: int) -> list:
+    """x reshaped to ``n`` rows of three, as float lists: points (p_static, p_free, ...) or the
+    rows of a 3x3 matrix (one numpy call for a float array already of that shape)."""
+    if type(x) is not np.ndarray or x.dtype is not _FLOAT or x.shape != (n, 3):
+        x = np.asarray(x, dtype=float).reshape(n, 3)
+    return x.tolist()
+
+
+def _vector(x) -> list:
+    """A 3-vector (3,) or (1, 3) as a float list (one numpy call for a float array (3,))."""
+    if type(x) is not np.ndarray or x.dtype is not _FLOAT or x.shape != (3,):
+        x = np.asarray(x, dtype=float).reshape(3)
+    return x.tolist()
+
+
 def _limits(q, q_min, q_max):
-    q = np.asarray(q, dtype=float)
-    q_min = np.asarray(q_min, dtype=float)
-    q_max = np.asarray(q_max, dtype=float)
-    if q_min.shape != q.shape:
-        q_min = np.broadcast_to(q_min, q.shape)
-    if q_max.shape != q.shape:
-        q_max = np.broadcast_to(q_max, q.shape)
-    q_range = q_max - q_min
-    if (q_range <= 0.0).any():
+    """q's shape, and q and its limits (broadcast against q) as flat float lists."""
+    if type(q) is not np.ndarray:
+        q = np.asarray(q, dtype=float)
+    shape = q.shape
+    return shape, _floats(q, shape), _floats(q_min, shape), _floats(q_max, shape)
+
+
+def _mid_and_range(q_min: list, q_max: list) -> tuple[list, list]:
+    """qbar = (q_max + q_min) / 2 and q_max - q_min per joint, the constants of eq. (1) and of
+    c_Ib (§4.2)."""
+    q_range = [hi - lo for lo, hi in zip(q_min, q_max)]
+    if any(r <= 0.0 for r in q_range):
         raise ValueError("every joint needs q_max > q_min")
-    return q, q_min, q_max, q_range
+    return [0.5 * (hi + lo) for lo, hi in zip(q_min, q_max)], q_range
 
 
-def _normalized_offset(q, q_min, q_max):
-    """(q - qbar) / (q_max - q_min), the summand of eq. (1)."""
-    q, q_min, q_max, q_range = _limits(q, q_min, q_max)
-    return (q - 0.5 * (q_max + q_min)) / q_range
+def _squared_offsets(q, q_mid, q_range) -> list:
+    """((q - qbar) / (q_max - q_min))^2 per joint, the summands of eq. (1)."""
+    squares = []
+    for q_i, mid, r in zip(q, q_mid, q_range):
+        x = (q_i - mid) / r
+        squares.append(x * x)
+    return squares
+
+
+def _manipulabilities(q: list, q_mid: list, q_range: list) -> tuple[float, list]:
+    """Q_h of eq. (1) and the four finger manipulabilities of §3, from a hand's twelve joints:
+    Q_h is half the sum of the fingers' (which have no factor 1/2)."""
+    s = _squared_offsets(q, q_mid, q_range)
+    fingers = [-(s[i] + s[i + 1] + s[i + 2]) for i in (0, 3, 6, 9)]
+    return 0.5 * (fingers[0] + fingers[1] + fingers[2] + fingers[3]), fingers
 
 
 def hand_manipulability(q, q_min, q_max) -> float:
@@ -50,8 +102,8 @@ def hand_manipulability(q, q_min, q_max) -> float:
     Works for any array shape (the whole hand (4, 3), one finger (3,), ...); q_min and q_max
     broadcast against q. Zero with every joint at mid-range, -1/8 per joint at a limit.
     """
-    offset = _normalized_offset(q, q_min, q_max).ravel()
-    return -0.5 * float(offset @ offset)
+    _, q, q_min, q_max = _limits(q, q_min, q_max)
+    return -0.5 * sum(_squared_offsets(q, *_mid_and_range(q_min, q_max)), 0.0)
 
 
 def finger_manipulability(q_f, q_min_f, q_max_f) -> float:
@@ -60,13 +112,8 @@ def finger_manipulability(q_f, q_min_f, q_max_f) -> float:
     As the paper writes it, without eq. (1)'s factor 1/2; it only ranks fingers against each
     other in :func:`choose_breaking_finger`.
     """
-    offset = _normalized_offset(q_f, q_min_f, q_max_f).ravel()
-    return -float(offset @ offset)
-
-
-# The triangle geometry below runs several times per control tick on 3-vectors, so it is
-# written in plain floats: each numpy call on a 3-vector costs ~1 µs (np.cross ~20 µs), a float
-# operation ~0.05 µs. Vectors are tuples (x, y, z).
+    _, q, q_min, q_max = _limits(q_f, q_min_f, q_max_f)
+    return -sum(_squared_offsets(q, *_mid_and_range(q_min, q_max)), 0.0)
 
 
 def _sub(a, b):
@@ -81,34 +128,38 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _points(p, n: int) -> list:
-    """``n`` points (rows of p) as float tuples."""
-    rows = np.asarray(p, dtype=float).reshape(n, 3).tolist()
-    return [tuple(r) for r in rows]
-
-
 class _Triangle(NamedTuple):
-    p: list  # three vertices (float tuples)
-    e: list  # e[i] runs from vertex i to vertex i + 1
-    normal: tuple  # (p_1 - p_0) x (p_2 - p_0): vertices are counter-clockwise about it
+    p: list  # three vertices
+    e: list  # e[i] runs from vertex i to vertex i + 1; counter-clockwise about n
+    n: tuple | None  # unit normal along (p_1 - p_0) x (p_2 - p_0), None if degenerate
     two_area: float
     degenerate: bool  # collinear (or coincident) vertices
 
 
-def _static_triangle(p_static) -> _Triangle:
-    return _triangle(_points(p_static, 3))
-
-
 def _triangle(p: list) -> _Triangle:
-    e = [_sub(p[1], p[0]), _sub(p[2], p[1]), _sub(p[0], p[2])]
-    normal = _cross(e[0], _sub(p[2], p[0]))
-    two_area = math.sqrt(_dot(normal, normal))
-    longest_sq = max(_dot(e_i, e_i) for e_i in e)
+    # Scalar by scalar (the helpers above cost a Python call per vector operation): several
+    # triangles per control tick.
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = p
+    ax, ay, az = x1 - x0, y1 - y0, z1 - z0
+    bx, by, bz = x2 - x1, y2 - y1, z2 - z1
+    cx, cy, cz = x0 - x2, y0 - y2, z0 - z2
+    dx, dy, dz = x2 - x0, y2 - y0, z2 - z0
+    nx, ny, nz = ay * dz - az * dy, az * dx - ax * dz, ax * dy - ay * dx
+    two_area = math.sqrt(nx * nx + ny * ny + nz * nz)
+    longest_sq = max(ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz,
+                     cx * cx + cy * cy + cz * cz)
     degenerate = longest_sq == 0.0 or two_area <= _COLLINEAR_REL_TOL * longest_sq
-    return _Triangle(p, e, normal, two_area, degenerate)
+    n = None if degenerate else (nx / two_area, ny / two_area, nz / two_area)
+    return _Triangle(p, [(ax, ay, az), (bx, by, bz), (cx, cy, cz)], n, two_area, degenerate)
 
 
-def _segment_quality(p_static: list, p_free: tuple) -> float:
+def _partners(p: list, k: int) -> _Triangle:
+    """The triangle of the contacts p of the three fingers other than k."""
+    i, j, m = _PARTNERS[k]
+    return _triangle([p[i], p[j], p[m]])
+
+
+def _segment_quality(p_static: list, p_free) -> float:
     """Twice the area of hull(segment, p_free) when the static contacts are collinear.
 
     No plane is defined then, so nothing is projected: the hull lies in the plane through the
@@ -120,7 +171,7 @@ def _segment_quality(p_static: list, p_free: tuple) -> float:
     return math.sqrt(_dot(c, c))
 
 
-def _edge_excess(triangle: _Triangle, p_free: tuple):
+def _edge_excess(triangle: _Triangle, p_free):
     """Per-edge doubled area that hull(triangle, x) gains beyond the triangle, and its gradient.
 
     With n the unit normal of the triangle (vertices counter-clockwise about n) and e_i its
@@ -132,16 +183,30 @@ def _edge_excess(triangle: _Triangle, p_free: tuple):
 
     Returns the summed excess (a float) and its gradient (a float tuple).
     """
-    a = triangle.two_area
-    n = (triangle.normal[0] / a, triangle.normal[1] / a, triangle.normal[2] / a)
+    nx, ny, nz = triangle.n
+    fx, fy, fz = p_free
     excess, gx, gy, gz = 0.0, 0.0, 0.0, 0.0
-    for p_i, e_i in zip(triangle.p, triangle.e):
-        m = _cross(n, e_i)
-        s_i = _dot(m, _sub(p_free, p_i))
+    for (px, py, pz), (ex, ey, ez) in zip(triangle.p, triangle.e):
+        mx, my, mz = ny * ez - nz * ey, nz * ex - nx * ez, nx * ey - ny * ex
+        s_i = mx * (fx - px) + my * (fy - py) + mz * (fz - pz)
         if s_i < 0.0:
             excess -= s_i
-            gx, gy, gz = gx - m[0], gy - m[1], gz - m[2]
+            gx, gy, gz = gx - mx, gy - my, gz - mz
     return excess, (gx, gy, gz)
+
+
+def _object_grasp_quality(triangle: _Triangle, p_free) -> float:
+    """Q_o of eq. (2) for the triangle of the static contacts (see object_grasp_quality)."""
+    if triangle.degenerate:
+        return _segment_quality(triangle.p, p_free)
+    return triangle.two_area + _edge_excess(triangle, p_free)[0]
+
+
+def _object_grasp_quality_gradient(triangle: _Triangle, p_free) -> tuple:
+    """dQ_o/dp_free of eq. (6) as a float tuple (see object_grasp_quality_gradient)."""
+    if triangle.degenerate:
+        return (0.0, 0.0, 0.0)
+    return _edge_excess(triangle, p_free)[1]
 
 
 def object_grasp_quality(p_static, p_free) -> float:
@@ -156,12 +221,7 @@ def object_grasp_quality(p_static, p_free) -> float:
     beyond an edge, two in a vertex region). Collinear static contacts define no plane: the
     value is then twice the area of hull(their segment, p_free), unprojected, and finite.
     """
-    triangle = _static_triangle(p_static)
-    (p_free,) = _points(p_free, 1)
-    if triangle.degenerate:
-        return _segment_quality(triangle.p, p_free)
-    excess, _ = _edge_excess(triangle, p_free)
-    return triangle.two_area + excess
+    return _object_grasp_quality(_triangle(_rows(p_static, 3)), _vector(p_free))
 
 
 def object_grasp_quality_gradient(p_static, p_free) -> np.ndarray:
@@ -175,39 +235,40 @@ def object_grasp_quality_gradient(p_static, p_free) -> np.ndarray:
     inside that edge is returned. Collinear static contacts give zero: with no plane there is
     no in-plane direction to recommend.
     """
-    triangle = _static_triangle(p_static)
-    if triangle.degenerate:
-        return np.zeros(3)
-    _, dQ_o = _edge_excess(triangle, _points(p_free, 1)[0])
-    return np.array(dQ_o)
+    triangle = _triangle(_rows(p_static, 3))
+    return np.array(_object_grasp_quality_gradient(triangle, _vector(p_free)))
 
 
 def turned_back(points, centre, omega, lead_time: float) -> np.ndarray:
     """``points`` (n, 3) rotated about the axis through ``centre`` along ``omega`` (rad/s) by
     −|omega|·lead_time: where points that turn with that angular velocity were ``lead_time``
     seconds ago (Rodrigues' formula). A zero rate or lead returns them unchanged."""
-    points = np.asarray(points, dtype=float)
-    wx, wy, wz = np.asarray(omega, dtype=float).reshape(3).tolist()
+    wx, wy, wz = _vector(omega)
     rate = math.sqrt(wx * wx + wy * wy + wz * wz)
     if rate == 0.0 or lead_time == 0.0:
-        return points
+        return np.asarray(points, dtype=float)
     kx, ky, kz = wx / rate, wy / rate, wz / rate
     angle = -rate * lead_time
     c, s = math.cos(angle), math.sin(angle)
     t = 1.0 - c
     # R = c I + s [k]x + (1 - c) k kᵀ, applied to the rows of points - centre.
-    R_T = np.array([
-        [c + t * kx * kx, t * kx * ky + s * kz, t * kx * kz - s * ky],
-        [t * kx * ky - s * kz, c + t * ky * ky, t * ky * kz + s * kx],
-        [t * kx * kz + s * ky, t * ky * kz - s * kx, c + t * kz * kz],
-    ])
-    return centre + (points - centre) @ R_T
+    R = (
+        (c + t * kx * kx, t * kx * ky - s * kz, t * kx * kz + s * ky),
+        (t * kx * ky + s * kz, c + t * ky * ky, t * ky * kz - s * kx),
+        (t * kx * kz - s * ky, t * ky * kz + s * kx, c + t * kz * kz),
+    )
+    cx, cy, cz = _vector(centre)
+    turned = []
+    for x, y, z in _rows(points, len(points)):
+        d = (x - cx, y - cy, z - cz)
+        turned.append((cx + _dot(R[0], d), cy + _dot(R[1], d), cz + _dot(R[2], d)))
+    return np.array(turned)
 
 
 def remaining_grasp_quality(p_static) -> float:
     """Twice the area of the triangle of three contacts (§3's "grasp quality of remaining
     fingers"), scaled like Q_o of eq. (2) so the two compare directly."""
-    return _static_triangle(p_static).two_area
+    return _triangle(_rows(p_static, 3)).two_area
 
 
 def overall_quality(Q_o, Q_h, w1=0.99, w2=0.01) -> float:
@@ -231,20 +292,25 @@ def joint_limit_weights(q_f, q_min_f, q_max_f, q_thres_f) -> np.ndarray:
 
     Requires 0 <= q_thres < (q_max - q_min) / 2, else the band would reach the limits.
     """
-    return _joint_limit_weights(*_limits(q_f, q_min_f, q_max_f), q_thres_f)
+    shape, q, q_min, q_max = _limits(q_f, q_min_f, q_max_f)
+    q_mid, q_range = _mid_and_range(q_min, q_max)
+    joints = zip(q, q_min, q_max, q_mid, q_range, _floats(q_thres_f, shape))
+    return np.array([_limit_weight(*joint) for joint in joints]).reshape(shape)
 
 
-def _joint_limit_weights(q, q_min, q_max, q_range, q_thres) -> np.ndarray:
-    q_thres = np.asarray(q_thres, dtype=float)
+def _limit_weight(q, q_min, q_max, q_mid, q_range, q_thres) -> float:
+    """One joint's c_Ib (see joint_limit_weights)."""
     band_to_limit = 0.5 * q_range - q_thres
-    if (q_thres < 0.0).any() or (band_to_limit <= 0.0).any():
+    if q_thres < 0.0 or band_to_limit <= 0.0:
         raise ValueError("need 0 <= q_thres < (q_max - q_min) / 2")
-    floor = _LIMIT_DISTANCE_FLOOR * q_range
-    offset = q - 0.5 * (q_max + q_min)
-    below = np.log(band_to_limit / np.maximum(q - q_min, floor)) + 1.0
-    above = np.log(band_to_limit / np.maximum(q_max - q, floor)) + 1.0
-    c = np.where(offset < -q_thres, below, np.where(offset > q_thres, above, 1.0))
-    return np.broadcast_to(c, q.shape) if c.shape != q.shape else c
+    offset = q - q_mid
+    if offset < -q_thres:
+        to_limit = q - q_min
+    elif offset > q_thres:
+        to_limit = q_max - q
+    else:
+        return 1.0
+    return math.log(band_to_limit / max(to_limit, _LIMIT_DISTANCE_FLOOR * q_range)) + 1.0
 
 
 def quality_rate_gradient(
@@ -258,33 +324,18 @@ def quality_rate_gradient(
     decision variables. With every c_Ib = 1 this is exactly the gradient of
     w1 Q_o + w2 Q_h(finger I_b); c_Ib > 1 deliberately over-weights joints near their limits.
     """
-    q, q_min, q_max, q_range = _limits(q_f, q_min_f, q_max_f)
-    q_thres = np.asarray(q_thres_f, dtype=float)
-    if q_thres.shape != q.shape:
-        q_thres = np.broadcast_to(q_thres, q.shape)
-    gx, gy, gz = object_grasp_quality_gradient(p_static, p_free).tolist()
-    J = np.asarray(J_free, dtype=float).reshape(3, 3).tolist()
-    # In floats (the planner evaluates this every gaiting tick on 3 joints): w1 (dQ_o/dp)ᵀ J
-    # plus w2 c_Ib (qbar - q) / range², c_Ib as joint_limit_weights computes it.
+    shape, q, q_min, q_max = _limits(q_f, q_min_f, q_max_f)
+    q_mid, q_range = _mid_and_range(q_min, q_max)
+    joints = zip(q, q_min, q_max, q_mid, q_range, _floats(q_thres_f, shape))
+    gx, gy, gz = _object_grasp_quality_gradient(_triangle(_rows(p_static, 3)),
+                                                _vector(p_free))
+    J = _rows(J_free, 3)
     g = []
-    for j, (qi, lo, hi, r, th) in enumerate(zip(q.tolist(), q_min.tolist(), q_max.tolist(),
-                                                 q_range.tolist(), q_thres.tolist())):
-        if th < 0.0 or 0.5 * r - th <= 0.0:
-            raise ValueError("need 0 <= q_thres < (q_max - q_min) / 2")
-        joint = _limit_weight(qi, lo, hi, r, th) * (0.5 * (hi + lo) - qi) / (r * r)
-        g.append(w1 * (gx * J[0][j] + gy * J[1][j] + gz * J[2][j]) + w2 * joint)
+    for j, joint in enumerate(joints):
+        q_j, _, _, mid, r, _ = joint
+        rate_h = _limit_weight(*joint) * (mid - q_j) / (r * r)
+        g.append(w1 * (gx * J[0][j] + gy * J[1][j] + gz * J[2][j]) + w2 * rate_h)
     return np.array(g)
-
-
-def _limit_weight(q: float, q_min: float, q_max: float, q_range: float, q_thres: float) -> float:
-    """One joint's c_Ib of joint_limit_weights, in floats (same formula, same floor)."""
-    offset = q - 0.5 * (q_max + q_min)
-    if -q_thres <= offset <= q_thres:
-        return 1.0
-    band_to_limit = 0.5 * q_range - q_thres
-    floor = _LIMIT_DISTANCE_FLOOR * q_range
-    to_limit = q - q_min if offset < -q_thres else q_max - q
-    return math.log(band_to_limit / max(to_limit, floor)) + 1.0
 
 
 def choose_breaking_finger(
@@ -311,22 +362,35 @@ def choose_breaking_finger(
     belongs to the grasp-quality analyzer system; this function is only the choice among four
     fingers in static contact.
     """
-    q = np.asarray(q, dtype=float).reshape(4, 3)
-    offset = _normalized_offset(q, q_min, q_max)
-    manipulability = (-(offset * offset).sum(axis=1)).tolist()  # finger_manipulability of each
-    p = _points(p_W, 4)
-    candidates = [k for k in range(4) if k not in exclude] or list(range(4))
-    if max_normal_gap > 0.0:
-        n = _points(n_W, 4)
-        gaps = {k: _normal_gap([p[i] for i in range(4) if i != k],
-                               [n[i] for i in range(4) if i != k]) for k in candidates}
-        closed = [k for k in candidates if gaps[k] <= max_normal_gap]
-        candidates = closed or [min(candidates, key=gaps.get)]
-    scores = [
-        w1 * _two_area(*(p[i] for i in range(4) if i != k)) - w2 * manipulability[k]
-        for k in candidates
-    ]
-    return candidates[scores.index(max(scores))]  # the lowest index on a tie, as np.argmax
+    _, q, q_min, q_max = _limits(np.asarray(q, dtype=float).reshape(4, 3), q_min, q_max)
+    _, manipulability = _manipulabilities(q, *_mid_and_range(q_min, q_max))
+    n = _rows(n_W, 4) if max_normal_gap > 0.0 else None
+    return _breaking_finger(manipulability, _rows(p_W, 4), n, w1, w2, exclude,
+                            max_normal_gap)[0]
+
+
+def _breaking_finger(manipulability: list, p: list, n: list | None, w1: float, w2: float,
+                     exclude, max_normal_gap: float) -> tuple[int, _Triangle]:
+    """choose_breaking_finger of the four finger manipulabilities, contact points p and normals
+    n (None without max_normal_gap), ``exclude`` any container of finger numbers; returns I_b
+    and the triangle of its three partners (the static contacts of Q_o, eq. (2))."""
+    candidates = [k for k in range(4) if k not in exclude] or [0, 1, 2, 3]
+    triangles = {k: _partners(p, k) for k in candidates}
+    # remaining_grasp_quality of the three partners is their triangle's doubled area.
+    scores = {k: w1 * triangles[k].two_area - w2 * manipulability[k] for k in candidates}
+    # Best first; sorted is stable, so on a tie the lowest index first, as np.argmax.
+    ranked = sorted(candidates, key=scores.get, reverse=True)
+    if max_normal_gap <= 0.0:
+        return ranked[0], triangles[ranked[0]]
+    # The best whose partners close their gap; the gaps in that order, as far as needed (most
+    # ticks one: a gap costs several µs in the control loop).
+    gaps = {}
+    for k in ranked:
+        gaps[k] = _normal_gap(triangles[k], [n[i] for i in _PARTNERS[k]])
+        if gaps[k] <= max_normal_gap:
+            return k, triangles[k]
+    k = min(candidates, key=gaps.get)
+    return k, triangles[k]
 
 
 def normal_gap(p_static, n_static) -> float:
@@ -338,25 +402,18 @@ def normal_gap(p_static, n_static) -> float:
     one finger lifted, has a gap of π (two opposite fingers and one between), and friction
     closes gaps somewhat beyond it. Collinear contacts define no plane: 2π.
     """
-    return _normal_gap(_points(p_static, 3), _points(n_static, 3))
+    return _normal_gap(_triangle(_rows(p_static, 3)), _rows(n_static, 3))
 
 
-def _normal_gap(p_static: list, n_static: list) -> float:
-    """normal_gap of three contact points and normals given as float tuples."""
-    triangle = _triangle(p_static)
+def _normal_gap(triangle: _Triangle, n_static: list) -> float:
+    """normal_gap of the triangle of three contacts and their normals."""
     if triangle.degenerate:
         return 2.0 * math.pi
-    a = triangle.two_area
-    z = (triangle.normal[0] / a, triangle.normal[1] / a, triangle.normal[2] / a)
-    x = triangle.e[0]
-    norm = math.sqrt(_dot(x, x))
-    x = (x[0] / norm, x[1] / norm, x[2] / norm)
-    y = _cross(z, x)
-    angles = sorted(math.atan2(_dot(n, y), _dot(n, x)) for n in n_static)
-    return max(angles[1] - angles[0], angles[2] - angles[1], 2.0 * math.pi + angles[0] - angles[2])
-
-
-def _two_area(a, b, c) -> float:
-    """Twice the area of the triangle (a, b, c): remaining_grasp_quality of three points."""
-    n = _cross(_sub(b, a), _sub(c, a))
-    return math.sqrt(_dot(n, n))
+    zx, zy, zz = triangle.n
+    ex, ey, ez = triangle.e[0]
+    norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+    xx, xy, xz = ex / norm, ey / norm, ez / norm
+    yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
+    a0, a1, a2 = sorted([math.atan2(nx * yx + ny * yy + nz * yz, nx * xx + ny * xy + nz * xz)
+                         for nx, ny, nz in n_static])
+    return max(a1 - a0, a2 - a1, 2.0 * math.pi + a0 - a2)

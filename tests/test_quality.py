@@ -260,6 +260,14 @@ def test_joint_limit_weights_finite_and_large_at_and_beyond_limits():
         assert c[0] >= near[0] and c[2] >= near[2]
 
 
+def test_joint_limit_weights_broadcast_limits_and_thresholds_against_q():
+    q = np.array([[0.5, 2.0, 3.75], [2.9, 1.0, 0.0]])
+    c = joint_limit_weights(q, 0.0, 4.0, 1.0)
+    assert c.shape == (2, 3)
+    np.testing.assert_array_equal(c[0], joint_limit_weights(q[0], Q_MIN, Q_MAX, np.ones(3)))
+    np.testing.assert_array_equal(c[1], joint_limit_weights(q[1], Q_MIN, Q_MAX, np.ones(3)))
+
+
 def test_joint_limit_weights_rejects_band_reaching_limits():
     with pytest.raises(ValueError):
         joint_limit_weights(np.full(3, 2.0), Q_MIN, Q_MAX, np.full(3, 2.0))

@@ -103,6 +103,32 @@ def test_quality_matches_the_quality_module(hand, p_TC):
     assert _out(dut, context, "mode") == HOLD
 
 
+def test_contact_points_of_a_finger_out_of_contact_is_its_sphere_centre(hand, p_TC):
+    hand.update(BENCH_POSTURE)
+    p_W, n_W = contact_points(hand, p_TC, np.array([1.0, 0.0, 1.0, 1.0]))
+    p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
+    np.testing.assert_allclose(p_W[[0, 2, 3]], p_WC[[0, 2, 3]], atol=1e-15)
+    np.testing.assert_array_equal(p_W[1], hand.fingertip_positions()[1])
+    np.testing.assert_allclose(n_W, (p_WC - hand.fingertip_positions()) / 0.01, atol=1e-12)
+    p_W[0] = n_W[0] = 0.0  # copies the caller may change
+    np.testing.assert_allclose(contact_points(hand, p_TC, np.ones(4))[0][0], p_WC[0], atol=1e-15)
+
+
+def test_a_gaiting_finger_in_the_air_counts_at_its_sphere_centre(hand, p_TC):
+    dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
+    _run_until_mode(dut, context, cfg, GAIT)
+    k = int(_out(dut, context, "breaking_finger"))
+    in_contact = np.ones(4)
+    in_contact[k] = 0.0
+    _set(dut, context, in_contact=in_contact, quality_rate=1.0)
+    _tick(dut, context, cfg.period)
+    hand.update(BENCH_POSTURE)
+    p_WC = np.array([hand.X_WT(i) @ p_TC[3 * i : 3 * i + 3] for i in range(4)])
+    Q_o = quality.object_grasp_quality(np.delete(p_WC, k, axis=0), hand.fingertip_positions()[k])
+    assert _out(dut, context, "quality")[1] == pytest.approx(Q_o, rel=1e-12)
+    assert _out(dut, context, "mode") == GAIT and _out(dut, context, "breaking_finger") == k
+
+
 def test_starts_a_gait_when_quality_is_low_but_not_before_min_hold_time(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY, release_time=0.0)
     t_start = _run_until_mode(dut, context, cfg, GAIT)

@@ -15,7 +15,6 @@ from pydrake.systems.framework import LeafSystem
 from drake_gait import quality
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
 from drake_gait.scenario import ControllerConfig
-from drake_gait.systems.tactile import contacts_in_world
 from drake_gait.systems.timing import TickTimer
 
 HOLD = 0
@@ -33,6 +32,9 @@ contact" of §3 that can carry load, not a graze at the tactile threshold (0.05 
 # Slack on the min-time comparisons, so that a time reached as a sum of periods still counts.
 _TIME_TOL = 1e-9
 
+_UNTIMED = contextlib.nullcontext()
+"""The context of a tick without a TickTimer (reusable: it holds no state)."""
+
 _NO_RELEASE = [-1.0, 0.0]
 """The ``release`` output outside RELEASE: no finger, no load."""
 
@@ -40,13 +42,23 @@ _NO_RELEASE = [-1.0, 0.0]
 def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
     """p_W (4, 3) and n_W (4, 3) for an updated ``hand``: the tactile contact point and inward
     normal of each fingertip in contact, the fingertip-sphere centre (and the tactile guess of
-    the normal) of one that is not. Without a reading there is no contact point; the sphere's
-    centre is where the fingertip is, within its radius."""
-    p_W, n_W = contacts_in_world(hand, p_TC)
-    free = np.asarray(in_contact) <= 0.5
-    if free.any():
-        p_W[free] = hand.fingertip_frames()[0][free]
-    return p_W, n_W
+    the normal) of one that is not (fresh arrays, the caller's to change). Without a reading
+    there is no contact point; the sphere's centre is where the fingertip is, within its
+    radius."""
+    p_W, n_W = _contact_rows(hand, p_TC, np.asarray(in_contact).tolist())
+    return np.array(p_W), np.array(n_W)
+
+
+def _contact_rows(hand: HandModel, p_TC: np.ndarray, in_contact: list) -> tuple[list, list]:
+    """contact_points as float lists (rows [x, y, z]), ``in_contact`` a list of floats."""
+    p_WC, n_W = hand.surface_points(p_TC)  # as tactile.contacts_in_world, read-only
+    p_W = p_WC.tolist()
+    free = [k for k, c in enumerate(in_contact) if c <= 0.5]
+    if free:
+        centres = hand.fingertip_frames()[0].tolist()
+        for k in free:
+            p_W[k] = centres[k]
+    return p_W, n_W.tolist()
 
 
 class GraspQualityAnalyzer(LeafSystem):
@@ -55,11 +67,11 @@ class GraspQualityAnalyzer(LeafSystem):
     Each tick (the periodic update, every ``config.period``):
 
     - Q_h = hand_manipulability(q) over all twelve joints (1);
-    - the candidate I_b is the gaiting finger while a gait runs (§3: "that finger will continue
-      its gaits"), else ``quality.choose_breaking_finger`` of the four contact points, leaving
-      out the fingers of the last ``config.gait_rest`` gaits and, with ``config.max_normal_gap``
-      > 0, those whose three partners' contact normals leave a wider gap (both extensions;
-      0 is §3's rule);
+    - the candidate I_b is the gaiting finger in GAIT (§3: "that finger will continue its
+      gaits") and the releasing one in RELEASE, else ``quality.choose_breaking_finger`` (its
+      float core) of the four contact points, leaving out the fingers of the last
+      ``config.gait_rest`` gaits and, with ``config.max_normal_gap`` > 0, those whose three
+      partners' contact normals leave a wider gap (both extensions; 0 is §3's rule);
     - Q_o = 2 Area(hull(the other three contact points, proj(p_free))) (2), p_free the
       candidate's tactile contact point, or its fingertip-sphere centre when it is not in
       contact; Q = w1 Q_o + w2 Q_h (3).
@@ -139,10 +151,9 @@ class GraspQualityAnalyzer(LeafSystem):
         self._gaits = gaits and config.gaits
         self._firm_contact_force = firm_contact_force
         n_q = N_FINGERS * N_JOINTS
-        self._q_min = hand.q_min.reshape(N_FINGERS, N_JOINTS)
-        self._q_max = hand.q_max.reshape(N_FINGERS, N_JOINTS)
-        # Row indices of the three fingers other than k (np.delete costs ~5 µs a call).
-        self._others = [[i for i in range(N_FINGERS) if i != k] for k in range(N_FINGERS)]
+        # Eq. (1)'s per-joint constants, as floats for the per-tick float code.
+        self._q_mid, self._q_range = quality._mid_and_range(hand.q_min.tolist(),
+                                                            hand.q_max.tolist())
 
         self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * n_q)
         self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
@@ -152,19 +163,17 @@ class GraspQualityAnalyzer(LeafSystem):
 
         self._mode = self.DeclareDiscreteState([float(HOLD)])
         self._breaking = self.DeclareDiscreteState([-1.0])
-        self._t_mode = self.DeclareDiscreteState([0.0])
-        """The time the current mode began (s)."""
-        self._t_gain = self.DeclareDiscreteState([0.0])
-        """The last time the gaiting finger's Q̇ was at least its stop threshold (s): see
-        stop_window."""
-        self._peak_rate = self.DeclareDiscreteState([0.0])
-        """The largest Q̇ of the running gait so far: see quality_rate_stop_fraction."""
         self._quality = self.DeclareDiscreteState(np.full(3, np.nan))
         """[Q_h, Q_o, Q] of the last tick."""
         self._faults = self.DeclareDiscreteState([0.0])
-        self._recent = self.DeclareDiscreteState(np.full(3, -1.0))
-        """The fingers of the last three gaits, the latest first (−1: none yet)."""
         self._release = self.DeclareDiscreteState(np.array(_NO_RELEASE))
+        self._memory = self.DeclareDiscreteState([HOLD, -1.0, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0])
+        """Everything a tick reads, in one group (one pydrake read a tick, not one per group):
+        [mode, the finger of the mode (the gaiting finger in GAIT, the releasing one in
+        RELEASE, −1 in HOLD), the time the mode began (s), the last time the gaiting finger's Q̇
+        was at least its stop threshold (s; see stop_window), the largest Q̇ of the running gait
+        so far (see quality_rate_stop_fraction), the fingers of the last three gaits, the latest
+        first (−1: none yet)]. The mode and finger mirror the outputs: written with them."""
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
 
         self.DeclareStateOutputPort("breaking_finger", self._breaking)
@@ -174,98 +183,97 @@ class GraspQualityAnalyzer(LeafSystem):
         self.DeclareStateOutputPort("release", self._release)
 
     def _measure(self, context):
-        return self._timer.measure(context) if self._timer else contextlib.nullcontext()
+        return self._timer.measure(context) if self._timer else _UNTIMED
 
     def _update(self, context, discrete_state):
-        """One tick. ``discrete_state`` starts as a copy of the current state: only the groups
-        that change are written (each write is a call into C++)."""
+        """One tick. ``discrete_state`` starts as a copy of the current state: the tick reads its
+        memory there and writes only the groups that change, through numpy views (a write of a
+        list through set_value costs twice as much).
+
+        In floats, each input converted once: inside the control loop (the physics step between
+        ticks evicts the caches) each numpy or pydrake call costs 3–10 µs, a float operation
+        ~0.1 µs.
+        """
         with self._measure(context):
-            xd = context.get_discrete_state()
-            mode = xd.get_vector(self._mode).GetAtIndex(0)
-            k = int(xd.get_vector(self._breaking).GetAtIndex(0))
-            t_mode = xd.get_vector(self._t_mode).GetAtIndex(0)
+            mode, k, t_mode, t_gain, peak, *recent = discrete_state.value(self._memory).tolist()
             hand_state = self._hand_state.Eval(context)
-            in_contact = self._in_contact.Eval(context)
-            f_n = self._normal_force.Eval(context)
+            q_array = hand_state[: N_FINGERS * N_JOINTS]
+            q = q_array.tolist()
+            in_contact = self._in_contact.Eval(context).tolist()
+            f_n = self._normal_force.Eval(context).tolist()
             p_TC = self._p_TC.Eval(context)
-            (rate,) = self._quality_rate.Eval(context)
-            q = hand_state[: N_FINGERS * N_JOINTS]
-            if not np.isfinite(np.concatenate((q, in_contact, f_n, p_TC))).all() or math.isinf(
+            (rate,) = self._quality_rate.Eval(context).tolist()
+            if not all(map(math.isfinite, q + in_contact + f_n + p_TC.tolist())) or math.isinf(
                 rate
             ):
-                faults = xd.get_vector(self._faults).GetAtIndex(0)
-                discrete_state.get_mutable_vector(self._faults).SetAtIndex(0, faults + 1.0)
+                discrete_state.get_mutable_value(self._faults)[0] += 1.0
                 return
 
             hand, cfg = self._hand, self._config
-            hand.update(q)
-            p_W, n_W = contact_points(hand, p_TC, in_contact)
-            gaiting = mode == GAIT
-            if mode == RELEASE:
-                k = int(xd.get_vector(self._release).GetAtIndex(0))
-            elif not gaiting:
-                recent = xd.get_vector(self._recent).get_value()
-                k = quality.choose_breaking_finger(
-                    q.reshape(N_FINGERS, N_JOINTS), self._q_min, self._q_max, p_W, cfg.w1, cfg.w2,
-                    exclude=recent[: cfg.gait_rest].astype(int).tolist(),
-                    n_W=n_W, max_normal_gap=cfg.max_normal_gap,
-                )
-            Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
-            Q_o = quality.object_grasp_quality(p_W[self._others[k]], p_W[k])
+            hand.update(q_array)
+            p_W, n_W = _contact_rows(hand, p_TC, in_contact)
+            Q_h, manipulability = quality._manipulabilities(q, self._q_mid, self._q_range)
+            if mode == HOLD:
+                k, partners = quality._breaking_finger(
+                    manipulability, p_W, n_W, cfg.w1, cfg.w2, recent[: cfg.gait_rest],
+                    cfg.max_normal_gap)
+            else:
+                k = int(k)
+                partners = quality._partners(p_W, k)
+            Q_o = quality._object_grasp_quality(partners, p_W[k])
             Q = quality.overall_quality(Q_o, Q_h, cfg.w1, cfg.w2)
-            discrete_state.get_mutable_vector(self._quality).SetFromVector([Q_h, Q_o, Q])
+            discrete_state.get_mutable_value(self._quality)[:] = (Q_h, Q_o, Q)
 
-            t = context.get_time()
-            dwell = t - t_mode
-            if mode == RELEASE:
-                share = 1.0 - dwell / cfg.release_time
-                if share <= _TIME_TOL:
-                    self._start_gait(discrete_state, k, t)
-                else:
-                    discrete_state.get_mutable_vector(self._release).SetFromVector([k, share])
-            elif not gaiting:
+            firm = self._firm_contact_force
+            if mode == HOLD:
+                # The time last: with Q above δ_Q (most ticks) no call for it.
                 if (
                     self._gaits
-                    and dwell >= cfg.min_hold_time - _TIME_TOL
                     and Q < cfg.quality_threshold
-                    and ((in_contact > 0.5) & (f_n >= self._firm_contact_force)).all()
+                    and all(c > 0.5 and f >= firm for c, f in zip(in_contact, f_n))
                 ):
-                    discrete_state.get_mutable_vector(self._recent).SetFromVector(
-                        np.concatenate(([k], recent[:-1])))
-                    if cfg.release_time > 0.0:
-                        self._set_mode(discrete_state, RELEASE, -1, t)
-                        discrete_state.get_mutable_vector(self._release).SetFromVector([k, 1.0])
-                    else:
-                        self._start_gait(discrete_state, k, t)
+                    t = context.get_time()
+                    if t - t_mode >= cfg.min_hold_time - _TIME_TOL:
+                        recent = [k, *recent[:-1]]
+                        if cfg.release_time > 0.0:
+                            discrete_state.get_mutable_value(self._mode)[0] = RELEASE
+                            discrete_state.get_mutable_value(self._release)[:] = (k, 1.0)
+                            discrete_state.get_mutable_value(self._memory)[:] = (
+                                RELEASE, k, t, t_gain, peak, *recent)
+                        else:
+                            self._start_gait(discrete_state, k, t, recent)
+            elif mode == RELEASE:
+                t = context.get_time()
+                share = 1.0 - (t - t_mode) / cfg.release_time
+                if share <= _TIME_TOL:
+                    self._start_gait(discrete_state, k, t, recent)
+                    discrete_state.get_mutable_value(self._release)[:] = _NO_RELEASE
+                else:
+                    discrete_state.get_mutable_value(self._release)[1] = share
             else:
                 # Q̇ below its threshold (δ, or the fraction of the gait's peak) must hold for a
                 # whole stop_window: a single tick's dip (the LP's vertex switching, a tactile
                 # blip) does not end a gait that still gains.
-                t_gain = xd.get_vector(self._t_gain).GetAtIndex(0)
-                peak = xd.get_vector(self._peak_rate).GetAtIndex(0)
-                if rate > peak:
-                    peak = rate
-                    discrete_state.get_mutable_vector(self._peak_rate).SetAtIndex(0, rate)
-                stop = max(cfg.quality_rate_stop, cfg.quality_rate_stop_fraction * peak)
-                if not (math.isnan(rate) or rate < stop):
-                    t_gain = t
-                    discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
-                no_gain = t - t_gain >= cfg.stop_window - _TIME_TOL
+                t = context.get_time()
+                dwell = t - t_mode
+                top = rate if rate > peak else peak
+                stop = max(cfg.quality_rate_stop, cfg.quality_rate_stop_fraction * top)
+                gained = t if not (math.isnan(rate) or rate < stop) else t_gain
+                no_gain = t - gained >= cfg.stop_window - _TIME_TOL
                 # The LP's Q̇ can stay above δ for long while the three holding fingers keep
                 # losing range; a gait also hands back after max_gait_time.
                 done = no_gain or dwell >= cfg.max_gait_time - _TIME_TOL
-                back = in_contact[k] > 0.5 and f_n[k] >= self._firm_contact_force
+                back = in_contact[k] > 0.5 and f_n[k] >= firm
                 if dwell >= cfg.min_gait_time - _TIME_TOL and done and back:
-                    self._set_mode(discrete_state, HOLD, -1, t)
+                    discrete_state.get_mutable_value(self._mode)[0] = HOLD
+                    discrete_state.get_mutable_value(self._breaking)[0] = -1
+                    discrete_state.get_mutable_value(self._memory)[:] = (
+                        HOLD, -1, t, gained, top, *recent)
+                elif gained != t_gain or top != peak:
+                    discrete_state.get_mutable_value(self._memory)[:] = (
+                        GAIT, k, t_mode, gained, top, *recent)
 
-    def _start_gait(self, discrete_state, k: int, t: float) -> None:
-        self._set_mode(discrete_state, GAIT, k, t)
-        discrete_state.get_mutable_vector(self._t_gain).SetAtIndex(0, t)
-        discrete_state.get_mutable_vector(self._peak_rate).SetAtIndex(0, 0.0)
-        discrete_state.get_mutable_vector(self._release).SetFromVector(_NO_RELEASE)
-
-    def _set_mode(self, discrete_state, mode: int, breaking: int, t: float) -> None:
-        discrete_state.get_mutable_vector(self._mode).SetAtIndex(0, float(mode))
-        discrete_state.get_mutable_vector(self._breaking).SetAtIndex(0, float(breaking))
-        discrete_state.get_mutable_vector(self._t_mode).SetAtIndex(0, t)
-
+    def _start_gait(self, discrete_state, k: int, t: float, recent: list) -> None:
+        discrete_state.get_mutable_value(self._mode)[0] = GAIT
+        discrete_state.get_mutable_value(self._breaking)[0] = k
+        discrete_state.get_mutable_value(self._memory)[:] = (GAIT, k, t, t, 0.0, *recent)
