@@ -1,8 +1,6 @@
 """TickTimer: a tick's time is the controller's, the simulated sensors' apart."""
 
-import time
-
-import pytest
+import numpy as np
 
 from drake_gait.systems.timing import TickTimer
 
@@ -15,30 +13,36 @@ class _Context:
         return self._t
 
 
-def _busy(seconds):
-    end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        pass
+class _Clock:
+    """A clock that moves only when told to."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+    def advance(self, seconds):
+        self.now += seconds
 
 
 def test_nested_blocks_count_once_and_sensing_is_set_apart():
-    timer = TickTimer(0.002)
+    clock = _Clock()
+    timer = TickTimer(0.002, clock)
     with timer.measure(_Context(0.004)):  # tick 2
-        _busy(0.002)
+        clock.advance(0.002)
         with timer.measure(_Context(0.004)):  # nested: not counted again
             with timer.sensing():
-                _busy(0.003)
-            _busy(0.001)
+                clock.advance(0.003)
+            clock.advance(0.001)
     with timer.sensing():  # outside every tick: neither the controller's nor a tick's sensing
-        _busy(0.002)
+        clock.advance(0.002)
     with timer.measure(_Context(0.006)):  # tick 3
-        _busy(0.001)
-    controller, sensing = timer.tick_ms(), timer.sensing_ms()
-    assert len(controller) == len(sensing) == 2
-    assert controller[0] == pytest.approx(3.0, abs=1.0)
-    assert sensing[0] == pytest.approx(3.0, abs=1.0)
-    assert controller[1] == pytest.approx(1.0, abs=1.0) and sensing[1] == 0.0
+        clock.advance(0.001)
+    np.testing.assert_allclose(timer.tick_ms(), [3.0, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(timer.sensing_ms(), [3.0, 0.0], rtol=1e-12)
     assert timer.summary()["ticks"] == timer.sensing_summary()["ticks"] == 2
+    assert timer.summary()["max"] == timer.tick_ms()[0]
 
 
 def test_no_tick_no_summary():

@@ -34,14 +34,14 @@ class _Measurement:
         timer = self._timer
         timer._depth += 1
         if timer._depth == 1:
-            self._start = time.perf_counter()
+            self._start = timer._clock()
         return self
 
     def __exit__(self, *exc):
         timer = self._timer
         timer._depth -= 1
         if timer._depth == 0:
-            elapsed = time.perf_counter() - self._start
+            elapsed = timer._clock() - self._start
             tick = timer._tick(self._context)
             timer._seconds[tick] += elapsed - timer._paused
             timer._sensing[tick] += timer._paused
@@ -58,19 +58,20 @@ class _Sensing:
         self._timer = timer
 
     def __enter__(self):
-        self._start = time.perf_counter()
+        self._start = self._timer._clock()
         return self
 
     def __exit__(self, *exc):
         timer = self._timer
         if timer._depth > 0:
-            timer._paused += time.perf_counter() - self._start
+            timer._paused += timer._clock() - self._start
         return False
 
 
 class TickTimer:
-    def __init__(self, period: float):
+    def __init__(self, period: float, clock=time.perf_counter):
         self._period = period
+        self._clock = clock  # seconds, monotonic
         self._seconds = defaultdict(float)
         self._sensing = defaultdict(float)
         self._depth = 0
