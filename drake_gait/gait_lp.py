@@ -257,13 +257,6 @@ def orthonormal_rows(rows: np.ndarray) -> np.ndarray:
 _last_basis = (None, None)
 
 
-def cross3(a, b) -> np.ndarray:
-    """a × b for two 3-vectors: np.cross, without its ~20 µs of axis handling per call."""
-    (a0, a1, a2), (b0, b1, b2) = np.asarray(a, dtype=float).tolist(), np.asarray(
-        b, dtype=float).tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
 def _per_joint(x) -> list:
     """A scalar or (3,) bound as three floats."""
     return [float(x)] * 3 if isinstance(x, int | float) else np.broadcast_to(

@@ -12,7 +12,6 @@ from drake_gait.force_qp import grasp_map
 from drake_gait.hand import FINGERTIP_RADIUS, HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig
 from drake_gait.systems.manipulation import ManipulationController
-from drake_gait.systems.tactile import contacts_in_world
 
 MASS = 0.5
 G = 9.81
@@ -71,7 +70,7 @@ def contacts(p_TC):
     """p_WC and n_W from an independent HandModel at the grasp."""
     other = HandModel()
     other.update(Q_GRASP)
-    return other, *contacts_in_world(other, p_TC)
+    return other, *(a.copy() for a in other.surface_points(p_TC))
 
 
 def test_torque_is_jacobian_transpose_of_f_plus_gravity(hand, p_TC):

@@ -102,7 +102,7 @@ class ManipulationController(LeafSystem):
        controller believes) and ``g`` the hand model's gravity. ``∫e`` is advanced by
        ``e · period`` and clamped (:func:`~drake_gait.impedance.integrate_error`).
     2. The force QP (12) over the contacts the tactile sensors infer
-       (:func:`~drake_gait.systems.tactile.contacts_in_world`), with μ = ``config.friction``,
+       (:meth:`~drake_gait.hand.HandModel.surface_points`), with μ = ``config.friction``,
        ``config.pyramid_edges``, ``config.alpha``, the squeeze margin
        ``config.min_normal_force`` and the previous tick's f* as f_prev. A finger takes part
        when it is in contact and is not the breaking finger I_b. A finger under release (the
@@ -236,7 +236,7 @@ class ManipulationController(LeafSystem):
 
         hand = self._hand
         hand.update(x[:N_Q])
-        p_WC, n_W = hand.surface_points(p_TC)  # as tactile.contacts_in_world, read-only
+        p_WC, n_W = hand.surface_points(p_TC)  # read-only
 
         X_WO = self._X_WO.Eval(context)
         V_WO = self._V_WO.Eval(context)

@@ -51,7 +51,7 @@ def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
 
 def _contact_rows(hand: HandModel, p_TC: np.ndarray, in_contact: list) -> tuple[list, list]:
     """contact_points as float lists (rows [x, y, z]), ``in_contact`` a list of floats."""
-    p_WC, n_W = hand.surface_points(p_TC)  # as tactile.contacts_in_world, read-only
+    p_WC, n_W = hand.surface_points(p_TC)  # read-only
     p_W = p_WC.tolist()
     free = [k for k, c in enumerate(in_contact) if c <= 0.5]
     if free:

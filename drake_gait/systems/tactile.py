@@ -198,11 +198,3 @@ class TactileSensorArray(LeafSystem):
     def _calc_p_TC(self, context, output):
         output.SetFromVector(self._eval(context)[:, 1:].ravel())
 
-
-def contacts_in_world(hand, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``contact_in_world`` for all four fingertips of an updated ``HandModel``: p_WC and n_W,
-    each (4, 3), from the tactile readings p_TC (12,). The analyzer, the planner and the
-    manipulation controller ask for the same readings in one tick: the hand computes them once
-    (``HandModel.surface_points``); these are copies the caller may change."""
-    p_WC, n_W = hand.surface_points(p_TC)
-    return p_WC.copy(), n_W.copy()
