@@ -33,6 +33,7 @@ from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer
 from drake_gait.systems.tactile import TactileSensorArray
 from drake_gait.systems.timing import TickTimer
 from drake_gait.systems.torque_pid import ActuatorModel, TorqueCommandMux, TorquePid
+from drake_gait.systems.twist_estimator import TwistEstimator
 from drake_gait.world import World, add_world, fingertip_targets, solve_fingertip_ik
 
 LOG_PERIOD = 0.01
@@ -73,10 +74,17 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
     tracker = builder.AddSystem(ObjectTracker(plant, world.object_body, s, scenario.seed, timer))
     builder.Connect(plant.get_body_poses_output_port(), tracker.GetInputPort("body_poses"))
-    builder.Connect(plant.get_body_spatial_velocities_output_port(),
-                    tracker.GetInputPort("body_spatial_velocities"))
+    # The controller side's own estimate of the object's pose and twist, from the frames and
+    # the grasp; its model of the hand is shared by every controller system.
+    hand = HandModel()
+    estimator = builder.AddSystem(TwistEstimator(
+        hand, scenario.controller.period, scenario.controller.pose_filter_gain, timer))
+    builder.Connect(tracker.GetOutputPort("pose"), estimator.GetInputPort("pose"))
+    builder.Connect(plant.get_state_output_port(world.hand), estimator.GetInputPort("hand_state"))
+    for name in ("in_contact", "p_TC"):
+        builder.Connect(tactile.GetOutputPort(name), estimator.GetInputPort(name))
     desired = builder.AddSystem(DesiredObjectMotion(scenario.task))
-    builder.Connect(tracker.GetOutputPort("X_WO"), desired.GetInputPort("X_WO"))
+    builder.Connect(estimator.GetOutputPort("X_WO"), desired.GetInputPort("X_WO"))
 
     logged = {
         "state": plant.get_state_output_port(),
@@ -84,9 +92,10 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
         "object_pose_desired": desired.GetOutputPort("pose"),
     }
     if hold:
-        handles = _wire_hold(builder, scenario, world, logged)
+        handles = _wire_hold(builder, scenario, world, estimator, logged)
     else:
-        handles = _wire_paper(builder, scenario, world, tactile, tracker, desired, logged, timer)
+        handles = _wire_paper(builder, scenario, world, hand, tactile, estimator, desired, logged,
+                               timer)
 
     loggers = {}
     for name, port in logged.items():
@@ -108,10 +117,9 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     return Handles(builder.Build(), world, tactile, loggers, visualizer, *handles)
 
 
-def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged, timer):
+def _wire_paper(builder, scenario, world, hand, tactile, estimator, desired, logged, timer):
     """The dual-stage controller of the paper, the torque loop and the actuators."""
     plant, c = world.plant, scenario.controller
-    hand = HandModel()  # the controller's own model, shared by its systems
     analyzer = builder.AddSystem(GraspQualityAnalyzer(hand, c, timer, gaits=c.gaits))
     planner = builder.AddSystem(FingerGaitPlanner(hand, c, timer))
     manipulation = builder.AddSystem(
@@ -132,16 +140,16 @@ def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged, tim
         builder.Connect(tactile.GetOutputPort("normal_force"),
                         system.GetInputPort("normal_force"))
     breaking = analyzer.GetOutputPort("breaking_finger")
-    for system in (planner, manipulation, mux):
+    for system in (planner, manipulation, mux, estimator):
         builder.Connect(breaking, system.GetInputPort("breaking_finger"))
     builder.Connect(planner.GetOutputPort("quality_rate"), analyzer.GetInputPort("quality_rate"))
     builder.Connect(analyzer.GetOutputPort("release"), manipulation.GetInputPort("release"))
     for name in ("X_WO", "V_WO"):
-        builder.Connect(tracker.GetOutputPort(name), manipulation.GetInputPort(name))
+        builder.Connect(estimator.GetOutputPort(name), manipulation.GetInputPort(name))
     for name in ("X_WOd", "V_WOd", "A_WOd"):
         builder.Connect(desired.GetOutputPort(name), manipulation.GetInputPort(name))
     builder.Connect(desired.GetOutputPort("V_WOd"), planner.GetInputPort("V_WOd"))
-    builder.Connect(tracker.GetOutputPort("X_WO"), planner.GetInputPort("X_WO"))
+    builder.Connect(estimator.GetOutputPort("X_WO"), planner.GetInputPort("X_WO"))
     builder.Connect(planner.GetOutputPort("tau"), mux.GetInputPort("planner_tau"))
     builder.Connect(manipulation.GetOutputPort("tau"), mux.GetInputPort("manipulation_tau"))
     builder.Connect(mux.GetOutputPort("tau_cmd"), pid.GetInputPort("tau_cmd"))
@@ -163,7 +171,7 @@ def _wire_paper(builder, scenario, world, tactile, tracker, desired, logged, tim
     return timer, counters
 
 
-def _wire_hold(builder, scenario, world, logged):
+def _wire_hold(builder, scenario, world, estimator, logged):
     """The interim grasp-and-hold: implicit PD towards a squeeze posture lifted on the task's
     profile. Its postures come from the sim side's grasp, so it is a baseline only."""
     plant, c = world.plant, scenario.controller
@@ -174,6 +182,8 @@ def _wire_hold(builder, scenario, world, logged):
                            world.q0)
         for X in (world.X_WO0, X_WO1)
     )
+    none = builder.AddSystem(ConstantVectorSource([-1.0]))  # no finger is gaiting
+    builder.Connect(none.get_output_port(), estimator.GetInputPort("breaking_finger"))
     hold = builder.AddSystem(GraspHoldReference(q_rest, q_lifted, scenario.task.lift_duration))
     builder.Connect(hold.get_output_port(), plant.get_desired_state_input_port(world.hand))
     zero = builder.AddSystem(ConstantVectorSource([0.0] * plant.num_actuators(world.hand)))

@@ -83,6 +83,9 @@ class ControllerConfig:
     period: float = 0.002
     """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
     the joint torque loop runs at the plant's step."""
+    pose_filter_gain: float = 0.5
+    """α of the TwistEstimator's α-β filter (:mod:`drake_gait.estimation`), in (0, 1]: how far
+    each camera frame pulls the estimate (β = α² / (2 − α) for the twist)."""
 
     # Grasp quality (§3) and the gait LP (8).
     w1: float = 0.98
@@ -289,13 +292,17 @@ class ActuatorConfig:
 
 @dc.dataclass
 class SensorConfig:
-    """Noise on what the controller sees (standard deviations; zero means exact)."""
+    """What the sensors give the controller: rates, noise (standard deviations; zero means
+    exact) and latency."""
 
     tactile_force_noise: float = 0.0
     tactile_position_noise: float = 0.0
+    tracker_rate: float = 60.0
+    """Frames per second of the pose tracker (a camera's rate): pose only, time-stamped."""
     tracker_position_noise: float = 0.0
     tracker_angle_noise: float = 0.0
     tracker_latency: float = 0.0
+    """Seconds from a frame's capture to its report."""
 
 
 @dc.dataclass
@@ -540,6 +547,7 @@ def validate(s: Scenario) -> None:
     for name in ("tactile_force_noise", "tactile_position_noise", "tracker_position_noise",
                  "tracker_angle_noise", "tracker_latency"):
         _non_negative(f"sensors.{name}", getattr(s.sensors, name))
+    _positive("sensors.tracker_rate", s.sensors.tracker_rate)
     for i, w in enumerate(s.disturbance):
         if len(w.force) != 3:
             raise ScenarioError(f"disturbance[{i}].force: expected 3 numbers, got {len(w.force)}")
@@ -564,6 +572,9 @@ def _validate_controller(c: ControllerConfig) -> None:
     if c.object_mass is not None:
         _positive("controller.object_mass", c.object_mass)
     _positive("controller.period", c.period)
+    if not 0 < c.pose_filter_gain <= 1:
+        raise ScenarioError(
+            f"controller.pose_filter_gain: must be in (0, 1], got {c.pose_filter_gain}")
     defaults = ControllerConfig()
     for f in dc.fields(c):
         value = getattr(c, f.name)

@@ -27,8 +27,8 @@ from drake_gait.metrics import (
 from drake_gait.run import OUTPUTS, atomic_write, run_scenario
 from drake_gait.scenario import load_scenario
 from drake_gait.systems import desired_motion as desired_module
-from drake_gait.systems.object_tracker import ObjectTracker
 from drake_gait.systems.tactile import TactileSensorArray
+from drake_gait.systems.twist_estimator import TwistEstimator
 
 CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
 FIGURES = ("pose_error.png", "quality.png", "contact.png", "grasp.png")
@@ -374,9 +374,10 @@ def test_failing_lp_and_qp_fall_back_and_are_counted_with_their_time(monkeypatch
 
 
 def test_nan_controller_inputs_are_survived_counted_and_timed(monkeypatch, tmp_path):
-    """The tactile contact locations are NaN for 0.5 <= t < 0.6 and the tracked position for
-    0.7 <= t < 0.75: every controller system falls back, and the run holds to the end."""
-    reading, pose = TactileSensorArray._calc_reading, ObjectTracker._calc_pose
+    """The tactile contact locations are NaN for 0.5 <= t < 0.6 and the estimated object
+    position for 0.7 <= t < 0.75: every controller system falls back, and the run holds to the
+    end. (A tracker frame that is not finite never gets that far: tests/test_twist_estimator.)"""
+    reading, pose = TactileSensorArray._calc_reading, TwistEstimator._calc_pose
 
     def nan_reading(self, context, value):
         reading(self, context, value)
@@ -391,7 +392,7 @@ def test_nan_controller_inputs_are_survived_counted_and_timed(monkeypatch, tmp_p
             output.set_value(RigidTransform(output.get_value().rotation(), [np.nan] * 3))
 
     monkeypatch.setattr(TactileSensorArray, "_calc_reading", nan_reading)
-    monkeypatch.setattr(ObjectTracker, "_calc_pose", nan_pose)
+    monkeypatch.setattr(TwistEstimator, "_calc_pose", nan_pose)
     scenario = load_scenario(CYLINDER, ["task.duration=1.0", GAIT_EARLY])
     metrics, code = run_scenario(scenario, tmp_path, record=False, progress=None)
 
