@@ -78,8 +78,10 @@ class ControllerConfig:
 
     gaits: bool = True
     """False runs the manipulation controller alone (the paper's Fig. 5a)."""
-    object_mass: float | None = None
-    """The mass the controller believes (kg); None means the object's true mass."""
+    object_mass: float = 0.5
+    """The mass the controller believes (kg): a fixed nominal, the paper's 0.5 kg unless a
+    scenario says otherwise, and never ``object.mass`` (DESIGN §1): an object of another mass
+    is a mass error the impedance law's integral term takes in."""
     period: float = 0.002
     """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
     the joint torque loop runs at the plant's step."""
@@ -340,8 +342,9 @@ class Scenario:
     """Seeds every noise source, so a run is reproducible."""
 
     def believed_object_mass(self) -> float:
-        m = self.controller.object_mass
-        return self.object.mass if m is None else m
+        """The object mass the controller uses (kg): ``controller.object_mass``, whatever the
+        object's true mass."""
+        return self.controller.object_mass
 
 
 def read_utf8(path: Path, error: type[ValueError] = ScenarioError) -> str:
@@ -569,8 +572,7 @@ def validate(s: Scenario) -> None:
 
 
 def _validate_controller(c: ControllerConfig) -> None:
-    if c.object_mass is not None:
-        _positive("controller.object_mass", c.object_mass)
+    _positive("controller.object_mass", c.object_mass)
     _positive("controller.period", c.period)
     if not 0 < c.pose_filter_gain <= 1:
         raise ScenarioError(

@@ -36,6 +36,17 @@ def test_shipped_scenarios_load(name):
     assert s.controller.gaits == (name != "cylinder_no_gaits.yaml")
 
 
+def test_the_believed_mass_is_a_nominal_not_the_true_mass(tmp_path):
+    # DESIGN §1: the controller's belief never reads object.mass, from a file or a --set.
+    path = tmp_path / "s.yaml"
+    path.write_text("object:\n  mass: 0.8\n")
+    s = load_scenario(path)
+    assert s.object.mass == 0.8
+    assert s.controller.object_mass == 0.5 and s.believed_object_mass() == 0.5
+    s = load_scenario(path, ["controller.object_mass=0.6", "object.mass=0.3"])
+    assert s.believed_object_mass() == 0.6
+
+
 def test_set_overrides_are_layered_on_the_file(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("object:\n  mass: 0.7\n")
@@ -63,6 +74,10 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["controller.pyramid_edges=2"], "controller.pyramid_edges"),
     (["controller.sigma_brake=0.001"], "controller.sigma_brake"),
     (["controller.quality_rate_stop_fraction=1"], "controller.quality_rate_stop_fraction"),
+    (["controller.object_mass=0"], "controller.object_mass"),
+    (["controller.object_mass=-0.5"], "controller.object_mass"),
+    (["controller.object_mass=.inf"], "controller.object_mass"),
+    (["controller.object_mass="], "controller.object_mass"),
     (["actuator.time_constant=-1"], "actuator.time_constant"),
     (["task.lift=-0.01"], "task.lift"),
 ])
@@ -120,7 +135,8 @@ def test_set_values_are_one_yaml_value_each():
     # The value cannot smuggle in a second key, and an empty value is YAML's null.
     with pytest.raises(ScenarioError, match="object.mass"):
         load_scenario(None, ["object.mass=0.6, shape: box"])
-    s = load_scenario(None, ["controller.object_mass=0.4", "controller.object_mass="])
-    assert s.controller.object_mass is None and s.believed_object_mass() == 0.5
+    with pytest.raises(ScenarioError, match="controller.object_mass: expected a number, got "
+                                            r"nothing \(null\)"):
+        load_scenario(None, ["controller.object_mass=0.4", "controller.object_mass="])
     s = load_scenario(None, ["plant.time_step=5e-4", "controller.gaits=false"])
     assert s.plant.time_step == 0.0005 and s.controller.gaits is False

@@ -172,9 +172,15 @@ def test_sampling_is_deterministic_reproducible_and_in_range(tmp_path):
 
 
 def test_mass_error_sets_the_true_mass_against_the_belief(tmp_path):
-    for base, belief in ((CYLINDER, 0.5), (CYLINDER.with_name("robust_heavy.yaml"), 0.5)):
-        head = HEAD.replace(str(CYLINDER), str(base))
-        spec = load_spec(_spec(tmp_path, "parameters: {mass_error: {uniform: [-0.5, 0.5]}}",
+    # The belief is the base's controller.object_mass, never its true mass: the large
+    # cylinder is 0.8 kg and its controller believes the nominal 0.5.
+    for base, overrides, belief in (
+            (CYLINDER, "", 0.5),
+            (CYLINDER.with_name("robust_heavy.yaml"), "", 0.5),
+            (CYLINDER.with_name("cylinder_large.yaml"), "", 0.5),
+            (CYLINDER, "overrides: {controller.object_mass: 0.6}\n", 0.6)):
+        head = HEAD.replace(str(CYLINDER), str(base)) + overrides
+        spec = load_spec(_spec(tmp_path, "parameters: {mass_error: {uniform: [-0.2, 0.2]}}",
                                head))
         for trial in make_trials(spec):
             e = trial.values["mass_error"]
