@@ -42,6 +42,12 @@ class ObjectConfig:
     """cylinder/capsule [radius, length]; ellipsoid [a, b, c]; sphere [r]; box [x, y, z] (m).
     A capsule's length excludes its two hemispherical caps, as in ``pydrake.geometry.Capsule``."""
     mass: float = 0.5
+    com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """p_OBcm (m, in the object's frame O): where the centre of mass lies off the object's frame,
+    the frame the tracker reports and the geometry is centred on; it must lie inside the
+    object. The central inertia stays the uniform solid's. The controller is not told: a COM
+    off the tracked frame is a gravity torque about it that the impedance law's integral term
+    takes in."""
     friction: float = 1.0
     """The Coulomb coefficient of the fingertip–object pair."""
 
@@ -57,6 +63,21 @@ class ObjectConfig:
         if self.shape == "ellipsoid":
             return s[0], s[1], s[2]
         return s[0] / 2, s[1] / 2, s[2] / 2
+
+    def contains(self, p_OQ) -> bool:
+        """Whether the point Q at p_OQ (m, in the object frame O) is inside the object or on
+        its surface."""
+        x, y, z = p_OQ
+        hx, hy, hz = self.half_extents()
+        if self.shape == "box":
+            return abs(x) <= hx and abs(y) <= hy and abs(z) <= hz
+        if self.shape == "cylinder":
+            return (x / hx) ** 2 + (y / hy) ** 2 <= 1 and abs(z) <= hz
+        if self.shape == "capsule":
+            # Within the radius of the axis segment between the caps' centres.
+            dz = max(abs(z) - self.size[1] / 2, 0.0)
+            return x * x + y * y + dz * dz <= self.size[0] ** 2
+        return (x / hx) ** 2 + (y / hy) ** 2 + (z / hz) ** 2 <= 1  # sphere, ellipsoid
 
 
 @dc.dataclass
@@ -532,6 +553,13 @@ def validate(s: Scenario) -> None:
     if not lo - 1e-9 <= o.mass <= hi + 1e-9:
         raise ScenarioError(
             f"object.mass: {o.mass} kg is outside the hand's range [{lo}, {hi}] kg")
+    if len(o.com_offset) != 3:
+        raise ScenarioError(
+            f"object.com_offset: expected 3 numbers, got {len(o.com_offset)}")
+    if not o.contains(o.com_offset):
+        raise ScenarioError(
+            f"object.com_offset: {o.com_offset} m is outside the {o.shape}; the centre of mass "
+            "must lie inside the object")
     _positive("object.friction", o.friction)
     from drake_gait.world import FINGERTIP_FRICTION  # world imports this module
 

@@ -84,16 +84,19 @@ def object_shape(obj: ObjectConfig):
 
 
 def object_inertia(obj: ObjectConfig) -> SpatialInertia:
-    """Uniform-density spatial inertia about the body origin (the centroid)."""
+    """The spatial inertia of the object B about the origin of its frame O (the geometry's
+    centroid, the frame the tracker reports), expressed in O: the uniform solid's central
+    inertia with the centre of mass at p_OBcm = ``obj.com_offset``."""
     s = obj.size
-    unit = {
+    G_BBcm = {
         "cylinder": lambda: UnitInertia.SolidCylinder(s[0], s[1], [0, 0, 1]),
         "capsule": lambda: UnitInertia.SolidCapsule(s[0], s[1], [0, 0, 1]),
         "sphere": lambda: UnitInertia.SolidSphere(s[0]),
         "ellipsoid": lambda: UnitInertia.SolidEllipsoid(s[0], s[1], s[2]),
         "box": lambda: UnitInertia.SolidBox(s[0], s[1], s[2]),
     }[obj.shape]()
-    return SpatialInertia(obj.mass, np.zeros(3), unit)
+    p_OBcm = np.array(obj.com_offset, dtype=float)
+    return SpatialInertia(obj.mass, p_OBcm, G_BBcm.ShiftFromCenterOfMass(-p_OBcm))
 
 
 def pair_friction(mu_pair: float, mu_other: float = FINGERTIP_FRICTION) -> float:

@@ -1,6 +1,6 @@
 import pytest
 
-from drake_gait.scenario import Scenario, ScenarioError, load_scenario
+from drake_gait.scenario import ObjectConfig, Scenario, ScenarioError, load_scenario
 
 SCENARIOS = ["cylinder.yaml", "ellipsoid.yaml", "cylinder_no_gaits.yaml"]
 
@@ -47,6 +47,26 @@ def test_the_believed_mass_is_a_nominal_not_the_true_mass(tmp_path):
     assert s.believed_object_mass() == 0.6
 
 
+@pytest.mark.parametrize("shape, size, inside, outside", [
+    ("cylinder", [0.03, 0.10], [0.0, 0.029, 0.049], [0.0, 0.029, 0.051]),
+    ("cylinder", [0.03, 0.10], [0.021, 0.021, 0.0], [0.0212, 0.0213, 0.0]),
+    ("capsule", [0.03, 0.06], [0.0, 0.0, 0.059], [0.02, 0.0, 0.055]),
+    ("sphere", [0.04], [0.0228, 0.0228, 0.0228], [0.0232, 0.0232, 0.0232]),
+    ("ellipsoid", [0.04, 0.03, 0.05], [0.0, 0.0, 0.0499], [0.0, 0.0301, 0.0]),
+    ("box", [0.08, 0.06, 0.10], [0.039, 0.029, 0.049], [0.039, 0.031, 0.0]),
+])
+def test_contains_is_the_object_s_solid(shape, size, inside, outside):
+    o = ObjectConfig(shape=shape, size=size)
+    assert o.contains(inside) and o.contains([0.0, 0.0, 0.0])
+    assert not o.contains(outside)
+
+
+def test_com_offset_defaults_to_the_tracked_frame_and_takes_a_point_inside():
+    assert load_scenario().object.com_offset == [0.0, 0.0, 0.0]
+    s = load_scenario(None, ["object.com_offset=[0.01, -0.005, 0.04]"])
+    assert s.object.com_offset == [0.01, -0.005, 0.04]
+
+
 def test_set_overrides_are_layered_on_the_file(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("object:\n  mass: 0.7\n")
@@ -74,6 +94,10 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["controller.pyramid_edges=2"], "controller.pyramid_edges"),
     (["controller.sigma_brake=0.001"], "controller.sigma_brake"),
     (["controller.quality_rate_stop_fraction=1"], "controller.quality_rate_stop_fraction"),
+    (["object.com_offset=[0.01, 0]"], "object.com_offset"),
+    (["object.com_offset=[0, 0, 0.051]"], "object.com_offset"),  # above the 10 cm cylinder
+    (["object.com_offset=[0.025, 0.02, 0]"], "object.com_offset"),  # beside it (r 3 cm)
+    (["object.com_offset=[0, .nan, 0]"], r"object.com_offset[1]"),
     (["controller.object_mass=0"], "controller.object_mass"),
     (["controller.object_mass=-0.5"], "controller.object_mass"),
     (["controller.object_mass=.inf"], "controller.object_mass"),

@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
+from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_gait.scenario import load_scenario
-from drake_gait.world import add_world, surface_point
+from drake_gait import PACKAGE_DIR
+from drake_gait.scenario import ObjectConfig, load_scenario
+from drake_gait.world import add_world, object_inertia, surface_point
 
 # Objects across DESIGN §3's range; the grasp must be computed for each, not tabled.
 OBJECTS = [
@@ -81,8 +83,6 @@ def _ellipsoid_gap(world, plant_context, tip, inspector):
 
 
 def test_surface_point_of_an_ellipse_and_a_box():
-    from drake_gait.scenario import ObjectConfig
-
     e = ObjectConfig(shape="ellipsoid", size=[0.04, 0.03, 0.05])
     p, n = surface_point(e, np.array([0.0, 1.0, 0.0]))
     np.testing.assert_allclose(p, [0, 0.03, 0])
@@ -104,3 +104,46 @@ def test_pair_friction_combines_to_the_scenarios():
     for mu in (0.6, 1.0, 1.2):
         m = pair_friction(mu)
         assert 2 * m * FINGERTIP_FRICTION / (m + FINGERTIP_FRICTION) == pytest.approx(mu)
+
+
+def test_com_offset_moves_the_centre_of_mass_not_the_tracked_frame():
+    p_OBcm = [0.01, -0.005, 0.02]
+    world, plant_context = _built([f"object.com_offset={p_OBcm}"])
+    body = world.object_body
+    np.testing.assert_allclose(body.CalcCenterOfMassInBodyFrame(plant_context), p_OBcm,
+                               rtol=0, atol=1e-15)
+    assert body.get_mass(plant_context) == 0.5
+    # The inertia about the COM is the uniform cylinder's, as without an offset.
+    M_BBcm = body.CalcSpatialInertiaInBodyFrame(plant_context).Shift(p_OBcm)
+    M_BBcm_centred = object_inertia(ObjectConfig())
+    np.testing.assert_allclose(M_BBcm.CopyToFullMatrix6(), M_BBcm_centred.CopyToFullMatrix6(),
+                               rtol=0, atol=1e-18)
+    # Geometry and body frame stay put: the tracked pose is the body frame, not the COM.
+    plant = world.plant
+    inspector = plant.get_geometry_query_input_port().Eval(plant_context).inspector()
+    for g in plant.GetCollisionGeometriesForBody(body):
+        assert inspector.GetPoseInFrame(g).IsExactlyIdentity()
+    assert plant.EvalBodyPoseInWorld(plant_context, body).IsExactlyEqualTo(world.X_WO0)
+
+
+@pytest.mark.parametrize("shape, size", [("cylinder", [0.03, 0.10]), ("capsule", [0.03, 0.06]),
+                                         ("sphere", [0.045]),
+                                         ("ellipsoid", [0.035, 0.03, 0.05]),
+                                         ("box", [0.09, 0.06, 0.12])])
+def test_a_zero_com_offset_builds_the_centred_inertia_bitwise(shape, size):
+    unit = {"cylinder": lambda: UnitInertia.SolidCylinder(*size, [0, 0, 1]),
+            "capsule": lambda: UnitInertia.SolidCapsule(*size, [0, 0, 1]),
+            "sphere": lambda: UnitInertia.SolidSphere(*size),
+            "ellipsoid": lambda: UnitInertia.SolidEllipsoid(*size),
+            "box": lambda: UnitInertia.SolidBox(*size)}[shape]()
+    for mass in (0.5, 0.625, 0.3):
+        centred = SpatialInertia(mass, np.zeros(3), unit)  # what the world built before
+        built = object_inertia(ObjectConfig(shape=shape, size=size, mass=mass))
+        assert built.CopyToFullMatrix6().tobytes() == centred.CopyToFullMatrix6().tobytes()
+
+
+def test_only_the_sim_side_reads_the_com_offset():
+    # DESIGN §1: the controller is not told where the centre of mass is.
+    readers = {p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*.py")
+               if "com_offset" in p.read_text()}
+    assert readers == {"scenario.py", "world.py"}
