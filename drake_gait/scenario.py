@@ -19,6 +19,8 @@ import yaml
 from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from drake_gait.hand import FINGERTIP_RADIUS
+
 SHAPES = {"cylinder": 2, "capsule": 2, "ellipsoid": 3, "sphere": 1, "box": 3}
 """Each supported shape and the length of its ``size`` list."""
 
@@ -315,11 +317,22 @@ class ActuatorConfig:
 
 @dc.dataclass
 class SensorConfig:
-    """What the sensors give the controller: rates, noise (standard deviations; zero means
-    exact) and latency."""
+    """What the sensors give the controller: rates, noise (standard deviations unless they say
+    otherwise; zero means exact), bias and latency."""
 
     tactile_force_noise: float = 0.0
+    """Standard deviation (N) of each normal force reading."""
     tactile_position_noise: float = 0.0
+    """Standard deviation (m) of the tactile location reading, drawn afresh every reading: 3-D
+    Gaussian noise on the contact point, which is then projected back onto the fingertip
+    sphere (radius 10 mm), so 0.001 moves the reading by about 1 mm along the fingertip's
+    surface in each tangent direction (1.4 mm RMS)."""
+    tactile_position_bias: float = 0.0
+    """A constant error (m) of each tactile location reading: the reading is displaced by this
+    arc length along the fingertip's surface (0.001 is 1 mm on the 10 mm fingertip), in a
+    tangent direction drawn once per sensor from ``seed`` (TactileSensorArray). At most a
+    quarter of the fingertip's circumference: beyond, the inferred normal would turn by more
+    than 90°."""
     tracker_rate: float = 60.0
     """Frames per second of the pose tracker (a camera's rate): pose only, time-stamped."""
     tracker_position_noise: float = 0.0
@@ -575,10 +588,15 @@ def validate(s: Scenario) -> None:
     a = s.actuator
     _non_negative("actuator.time_constant", a.time_constant)
     _non_negative("actuator.torque_sensor_noise", a.torque_sensor_noise)
-    for name in ("tactile_force_noise", "tactile_position_noise", "tracker_position_noise",
-                 "tracker_angle_noise", "tracker_latency"):
+    for name in ("tactile_force_noise", "tactile_position_noise", "tactile_position_bias",
+                 "tracker_position_noise", "tracker_angle_noise", "tracker_latency"):
         _non_negative(f"sensors.{name}", getattr(s.sensors, name))
     _positive("sensors.tracker_rate", s.sensors.tracker_rate)
+    quarter = math.pi / 2 * FINGERTIP_RADIUS
+    if s.sensors.tactile_position_bias > quarter:
+        raise ScenarioError(
+            f"sensors.tactile_position_bias: must be at most a quarter of the fingertip's "
+            f"circumference ({quarter:.4f} m), got {s.sensors.tactile_position_bias}")
     for i, w in enumerate(s.disturbance):
         if len(w.force) != 3:
             raise ScenarioError(f"disturbance[{i}].force: expected 3 numbers, got {len(w.force)}")

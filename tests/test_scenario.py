@@ -98,6 +98,8 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["object.com_offset=[0, 0, 0.051]"], "object.com_offset"),  # above the 10 cm cylinder
     (["object.com_offset=[0.025, 0.02, 0]"], "object.com_offset"),  # beside it (r 3 cm)
     (["object.com_offset=[0, .nan, 0]"], r"object.com_offset[1]"),
+    (["sensors.tactile_position_bias=-0.001"], "sensors.tactile_position_bias"),
+    (["sensors.tactile_position_bias=0.016"], "sensors.tactile_position_bias"),  # > π/2 · 1 cm
     (["controller.object_mass=0"], "controller.object_mass"),
     (["controller.object_mass=-0.5"], "controller.object_mass"),
     (["controller.object_mass=.inf"], "controller.object_mass"),

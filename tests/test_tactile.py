@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -9,6 +10,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_gait.hand import FINGERTIP_RADIUS, HandModel
 from drake_gait.scenario import load_scenario
+from drake_gait.systems import tactile
 from drake_gait.systems.tactile import TactileSensorArray, contact_in_world
 from drake_gait.world import add_world
 
@@ -53,15 +55,7 @@ def test_reads_force_and_location_on_the_fingertip(squeezing):
     assert np.all(f_n > 0.5)
     np.testing.assert_allclose(np.linalg.norm(p_TC, axis=1), FINGERTIP_RADIUS)
     # Each total contact force on the fingertip, projected on the inferred normal, is f_n.
-    plant = world.plant
-    hand = HandModel()
-    hand.update(plant.GetPositions(plant_context, world.hand))
-    total = np.zeros((4, 3))
-    for i in range(results.num_hydroelastic_contacts()):
-        info = results.hydroelastic_contact_info(i)
-        for gid, sign in ((info.contact_surface().id_M(), 1), (info.contact_surface().id_N(), -1)):
-            if gid in world.fingertip_geometries:
-                total[world.fingertip_geometries.index(gid)] += sign * info.F_Ac_W().translational()
+    hand, total = _hand_and_total_force(world, results, plant_context)
     for k in range(4):
         p_WC, n_W = contact_in_world(hand.X_WT(k), p_TC[k])
         # The inferred normal points from the fingertip into the cylinder: radially inward.
@@ -69,6 +63,19 @@ def test_reads_force_and_location_on_the_fingertip(squeezing):
         assert n_W @ radial_in > 0.98
         assert np.linalg.norm(p_WC[:2]) == pytest.approx(0.03, abs=0.002)
         assert f_n[k] == pytest.approx(-total[k] @ n_W, rel=1e-9)
+
+
+def _hand_and_total_force(world, results, plant_context):
+    """The hand at the plant's posture and each fingertip's total contact force (4, 3) in W."""
+    hand = HandModel()
+    hand.update(world.plant.GetPositions(plant_context, world.hand))
+    total = np.zeros((4, 3))
+    for i in range(results.num_hydroelastic_contacts()):
+        info = results.hydroelastic_contact_info(i)
+        for gid, sign in ((info.contact_surface().id_M(), 1), (info.contact_surface().id_N(), -1)):
+            if gid in world.fingertip_geometries:
+                total[world.fingertip_geometries.index(gid)] += sign * info.F_Ac_W().translational()
+    return hand, total
 
 
 def test_no_contact_reads_zero(squeezing):
@@ -102,3 +109,155 @@ def test_noise_has_the_configured_spread(squeezing):
     # Noise on a sphere of 1 cm: the tangential spread stays about the configured 1 mm.
     spread = np.sqrt(np.mean(np.sum(np.array(points) ** 2, axis=2)))
     assert 0.001 < spread < 0.002
+
+
+BIAS = 0.001
+"""m: a 1 mm arc on the 10 mm fingertip."""
+
+
+def _bias_angles(exact, biased):
+    """Each sensor's bias direction φ_k: the angle of its reading's displacement from the
+    across-the-finger tangent e1 towards e2 = u × e1 (TactileSensorArray's docstring)."""
+    angles = []
+    for p, q in zip(exact, biased):
+        u = p / np.linalg.norm(p)
+        e1 = np.array([0.0, 1.0, 0.0]) - u[1] * u
+        e1 /= np.linalg.norm(e1)
+        d = q - (q @ u) * u
+        angles.append(np.arctan2(d @ np.cross(u, e1), d @ e1))
+    return np.array(angles)
+
+
+def _arc(p, q):
+    """The arc length along the fingertip's surface between readings p and q (..., 3)."""
+    cos = np.sum(p * q, axis=-1) / (np.linalg.norm(p, axis=-1) * np.linalg.norm(q, axis=-1))
+    return FINGERTIP_RADIUS * np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def test_bias_moves_each_reading_by_its_arc_along_the_fingertip(squeezing):
+    world, results, poses, plant_context = squeezing
+    _, _, exact = _read(world, results, poses)
+    in_contact, f_n, biased = _read(world, results, poses, position_bias=BIAS)
+    np.testing.assert_array_equal(in_contact, 1.0)
+    np.testing.assert_allclose(np.linalg.norm(biased, axis=1), FINGERTIP_RADIUS, rtol=1e-12)
+    np.testing.assert_allclose(_arc(exact, biased), BIAS, rtol=1e-9)
+    # The normal force is taken along the biased normal, as the sensor infers it.
+    hand, total = _hand_and_total_force(world, results, plant_context)
+    for k in range(4):
+        _, n_W = contact_in_world(hand.X_WT(k), biased[k])
+        assert f_n[k] == pytest.approx(-total[k] @ n_W, rel=1e-9)
+
+
+def test_each_sensor_has_a_bias_direction_of_its_own_drawn_from_the_seed(squeezing):
+    world, results, poses, _ = squeezing
+    _, _, exact = _read(world, results, poses)
+    phi = _bias_angles(exact, _read(world, results, poses, position_bias=BIAS, seed=0)[2])
+    np.testing.assert_allclose(
+        phi % (2 * np.pi), np.random.default_rng([0, 1]).uniform(0, 2 * np.pi, 4), atol=1e-9)
+    gaps = np.abs(np.angle(np.exp(1j * (phi[:, None] - phi[None, :]))))
+    assert np.min(gaps[np.triu_indices(4, 1)]) > 0.1  # the four differ
+    again = _bias_angles(exact, _read(world, results, poses, position_bias=BIAS, seed=0)[2])
+    np.testing.assert_array_equal(again, phi)
+    other = _bias_angles(exact, _read(world, results, poses, position_bias=BIAS, seed=7)[2])
+    assert np.all(np.abs(np.angle(np.exp(1j * (other - phi)))) > 1e-3)
+
+
+def test_bias_stays_while_the_noise_is_drawn_afresh(squeezing):
+    world, results, poses, _ = squeezing
+    _, _, exact = _read(world, results, poses)
+    _, _, biased = _read(world, results, poses, position_bias=BIAS, seed=3)
+    dut = TactileSensorArray(world.plant, position_noise=0.001, position_bias=BIAS, seed=3)
+    readings = []
+    for i in range(200):
+        context = dut.CreateDefaultContext()
+        context.SetTime(0.002 * i)
+        dut.GetInputPort("contact_results").FixValue(context, results)
+        dut.GetInputPort("body_poses").FixValue(context, poses)
+        readings.append(dut.GetOutputPort("p_TC").Eval(context).reshape(4, 3))
+    mean = np.mean(readings, axis=0)
+    assert np.all(_arc(mean, biased) < 0.2 * BIAS)  # the noise scatters about the biased point
+    assert np.all(_arc(mean, exact) > 0.8 * BIAS)
+
+
+def test_a_zero_bias_leaves_the_reading_as_it_was(squeezing, monkeypatch):
+    # Bitwise: with no bias the reading never goes through the bias step (turning a point by
+    # a zero angle in floats need not give back the same bits).
+    world, results, poses, _ = squeezing
+    noisy = {"force_noise": 0.1, "position_noise": 0.001, "seed": 3}
+    before = _read(world, results, poses, **noisy)
+
+    def untouchable(*args):
+        raise AssertionError("the bias step ran")
+
+    monkeypatch.setattr(tactile, "_moved_along_surface", untouchable)
+    after = _read(world, results, poses, position_bias=0.0, **noisy)
+    for a, b in zip(before, after):
+        assert a.tobytes() == b.tobytes()
+    with pytest.raises(AssertionError, match="the bias step ran"):
+        _read(world, results, poses, position_bias=BIAS, **noisy)
+
+
+def test_bias_next_to_the_fingertip_s_side_pole(squeezing):
+    # A contact on the fingertip's y_T axis, where the across-the-finger tangent shrinks to
+    # nothing: still an arc of BIAS.
+    world, results, poses, _ = squeezing
+    _, _, exact = _read(world, results, poses)
+    tip = world.plant.GetFrameByName("finger0_tip")
+    b = int(tip.body().index())
+    X_BT = tip.GetFixedPoseInBodyFrame()
+    # The fingertip turned about its centre until its y axis points at the contact.
+    R_TS = RotationMatrix.MakeFromOneVector(exact[0], 1)
+    turned = list(poses)
+    turned[b] = poses[b] @ X_BT @ RigidTransform(R_TS, np.zeros(3)) @ X_BT.inverse()
+    _, _, at_pole = _read(world, results, turned)
+    np.testing.assert_allclose(at_pole[0], [0.0, FINGERTIP_RADIUS, 0.0], atol=1e-12)
+    _, _, biased = _read(world, results, turned, position_bias=BIAS)
+    assert np.all(np.isfinite(biased))
+    assert _arc(at_pole[0], biased[0]) == pytest.approx(BIAS, rel=1e-9)
+    np.testing.assert_allclose(_arc(at_pole[1:], biased[1:]), BIAS, rtol=1e-9)
+
+
+def test_the_bias_leaves_the_noise_draws_alone(squeezing):
+    # The bias directions come from a stream of their own: the force noise is the seed's
+    # first draws with or without a bias.
+    world, results, poses, _ = squeezing
+    for bias in (0.0, BIAS):
+        _, exact, _ = _read(world, results, poses, position_bias=bias, seed=3)
+        _, noisy, _ = _read(world, results, poses, position_bias=bias, force_noise=0.1, seed=3)
+        np.testing.assert_allclose(noisy - exact, np.random.default_rng(3).normal(0, 0.1, 4),
+                                   rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_bias_on_the_fingertip_s_side_pole_turns_towards_x_T(side):
+    # Exactly on the pole the across-the-finger tangent vanishes and x_T's stands in.
+    r, alpha, phi = 0.0097, 0.1, 0.7
+    p = tactile._moved_along_surface(0.0, side * r, 0.0, np.cos(alpha),
+                                     np.sin(alpha) * np.cos(phi), np.sin(alpha) * np.sin(phi))
+    # e1 = x_T, e2 = u × x_T = (0, 0, -side).
+    np.testing.assert_allclose(p, r * np.array([np.sin(alpha) * np.cos(phi), side * np.cos(alpha),
+                                                -side * np.sin(alpha) * np.sin(phi)]),
+                               rtol=0, atol=1e-18)
+
+
+def test_the_diagram_gives_the_sensors_the_scenario_s_bias_and_seed():
+    from drake_gait.diagram import build_diagram
+
+    scenario = load_scenario(None, ["sensors.tactile_position_bias=0.001", "seed=5"])
+    handles = build_diagram(scenario)
+    simulator = Simulator(handles.diagram)
+    context = simulator.get_mutable_context()
+    plant = handles.world.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    handles.world.set_initial_state(plant_context)
+    simulator.AdvanceTo(0.02)  # all four fingertips touch by then
+    wired = handles.tactile.GetOutputPort("p_TC").Eval(
+        handles.tactile.GetMyContextFromRoot(context))
+    reference = TactileSensorArray(plant, position_bias=0.001, seed=5)
+    reference_context = reference.CreateDefaultContext()
+    for port in ("contact_results", "body_poses"):
+        source = plant.GetOutputPort(port).Eval(plant_context)
+        reference.GetInputPort(port).FixValue(reference_context, source)
+    expected = reference.GetOutputPort("p_TC").Eval(reference_context)
+    assert np.all(np.linalg.norm(expected.reshape(4, 3), axis=1) > 0)
+    assert expected.tobytes() == wired.tobytes()

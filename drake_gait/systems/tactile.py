@@ -33,6 +33,33 @@ def contact_in_world(X_WT: RigidTransform, p_TC: np.ndarray) -> tuple[np.ndarray
     return p_WC, X_WT.rotation() @ u_T
 
 
+def _moved_along_surface(tx: float, ty: float, tz: float, cos_a: float, sin_a_1: float,
+                         sin_a_2: float) -> tuple[float, float, float]:
+    """The point p_TC = (tx, ty, tz) turned about the sphere's centre T by an angle α towards
+    the tangent direction cos φ e1 + sin φ e2 at it, its distance from T kept, where
+    (cos_a, sin_a_1, sin_a_2) = (cos α, sin α cos φ, sin α sin φ): on the fingertip's
+    surface, an arc of α · FINGERTIP_RADIUS.
+
+    e1 is the tangent towards the fingertip's across-the-finger axis y_T (J3's axis) and
+    e2 = u × e1, u the unit vector to the point; on the two poles on y_T, where that tangent
+    vanishes, the tangent towards x_T stands in. In floats: the tactile array calls it for
+    every fingertip it reads."""
+    r = math.sqrt(tx * tx + ty * ty + tz * tz)
+    ux, uy, uz = tx / r, ty / r, tz / r
+    # |y_T - (y_T · u) u| = sqrt(1 - uy²), summed from the other two components: no
+    # cancellation near the poles.
+    n = math.sqrt(ux * ux + uz * uz)
+    if n > 0.0:
+        e1x, e1y, e1z = -uy * ux / n, n, -uy * uz / n
+    else:
+        n = math.sqrt(uy * uy + uz * uz)
+        e1x, e1y, e1z = n, -ux * uy / n, -ux * uz / n
+    e2x, e2y, e2z = uy * e1z - uz * e1y, uz * e1x - ux * e1z, ux * e1y - uy * e1x
+    return (r * (cos_a * ux + sin_a_1 * e1x + sin_a_2 * e2x),
+            r * (cos_a * uy + sin_a_1 * e1y + sin_a_2 * e2y),
+            r * (cos_a * uz + sin_a_1 * e1z + sin_a_2 * e2z))
+
+
 def _compose(X_AB: list, X_BC: list) -> list:
     """X_AC = X_AB X_BC for poses given as float rows [R | p] (3 x 4 nested lists)."""
     (b00, b01, b02, b03), (b10, b11, b12, b13), (b20, b21, b22, b23) = X_BC
@@ -49,7 +76,13 @@ class TactileSensorArray(LeafSystem):
 
     The normal force of finger k is the total contact force on its fingertip along the direction
     from the contact centroid to the sphere's centre; Gaussian noise of ``force_noise`` (N) and
-    ``position_noise`` (m, then projected back onto the sphere) models a real sensor.
+    ``position_noise`` (m, then projected back onto the sphere) models a real sensor. So does a
+    constant ``position_bias`` (m): each sensor's location reading is displaced by that arc
+    length along the fingertip's surface, in a tangent direction of its own, at an angle φ_k
+    from the across-the-finger tangent (``_moved_along_surface``) drawn once per sensor,
+    uniform, from ``seed``: a miscalibrated sensor, which a campaign over seeds draws afresh. It
+    acts before the noise, and the normal force is taken along the biased normal, as the
+    sensor's own inference would be.
 
     .. pydrake_system::
 
@@ -64,7 +97,8 @@ class TactileSensorArray(LeafSystem):
     """
 
     def __init__(self, plant: MultibodyPlant, force_noise: float = 0.0,
-                 position_noise: float = 0.0, seed: int = 0, timer: TickTimer | None = None):
+                 position_noise: float = 0.0, position_bias: float = 0.0, seed: int = 0,
+                 timer: TickTimer | None = None):
         super().__init__()
         # A reading costs the controller nothing on hardware: the run's TickTimer keeps its
         # computation out of the controller's tick.
@@ -83,6 +117,13 @@ class TactileSensorArray(LeafSystem):
         self._force_noise = force_noise
         self._position_noise = position_noise
         self._rng = np.random.default_rng(seed)
+        self._position_bias = position_bias
+        # The bias directions come from a stream of their own, so that the noise draws are
+        # those of the same sensor without a bias.
+        phi = np.random.default_rng([seed, 1]).uniform(0.0, 2 * math.pi, N_FINGERS).tolist()
+        alpha = position_bias / FINGERTIP_RADIUS  # the arc's angle about the sphere's centre
+        self._bias = [(math.cos(alpha), math.sin(alpha) * math.cos(p),
+                       math.sin(alpha) * math.sin(p)) for p in phi]
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self._body_poses = self.DeclareAbstractInputPort(
@@ -171,6 +212,8 @@ class TactileSensorArray(LeafSystem):
             tx = r00 * dx + r10 * dy + r20 * dz
             ty = r01 * dx + r11 * dy + r21 * dz
             tz = r02 * dx + r12 * dy + r22 * dz
+            if self._position_bias > 0:
+                tx, ty, tz = _moved_along_surface(tx, ty, tz, *self._bias[k])
             if self._position_noise > 0:
                 nx, ny, nz = self._rng.normal(0.0, self._position_noise, 3).tolist()
                 tx, ty, tz = tx + nx, ty + ny, tz + nz
