@@ -66,8 +66,8 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     s = scenario.sensors
     timer = None if hold else TickTimer(c.period)
     tactile = builder.AddSystem(TactileSensorArray(
-        plant, s.tactile_force_noise, s.tactile_position_noise, s.tactile_position_bias,
-        scenario.seed, timer))
+        plant, world.fingertip_geometries, s.tactile_force_noise, s.tactile_position_noise,
+        s.tactile_position_bias, scenario.seed, timer))
     builder.Connect(plant.get_contact_results_output_port(),
                     tactile.GetInputPort("contact_results"))
     builder.Connect(plant.get_body_poses_output_port(), tactile.GetInputPort("body_poses"))

@@ -15,9 +15,11 @@ from pydrake.geometry import (
     AddRigidHydroelasticProperties,
     Box,
     Capsule,
+    CollisionFilterDeclaration,
     Cylinder,
     Ellipsoid,
     GeometryId,
+    GeometrySet,
     ProximityProperties,
     SceneGraph,
     Sphere,
@@ -166,6 +168,17 @@ def solve_fingertip_ik(hand: HandModel, p_WT_target: np.ndarray, q_start: np.nda
         f"object.size: the hand cannot reach this object (fingertip error {worst:.4f} m)")
 
 
+def _hand_geometries(plant: MultibodyPlant, scene_graph: SceneGraph, hand: ModelInstanceIndex
+                     ) -> tuple[list[GeometryId], list[GeometryId]]:
+    """The four fingertip spheres' collision geometries (finger order) and the hand's others."""
+    inspector = scene_graph.model_inspector()
+    ids = [g for b in plant.GetBodyIndices(hand)
+           for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+    by_name = {inspector.GetName(g).split("::")[-1]: g for g in ids}
+    tips = [by_name[f"finger{k}_tip_collision"] for k in range(N_FINGERS)]
+    return tips, [g for g in ids if g not in tips]
+
+
 def add_world(builder: DiagramBuilder, scenario: Scenario,
               hold_gains: PdControllerGains | None = None) -> World:
     """Adds plant and scene graph for ``scenario``; with ``hold_gains`` the hand's actuators get
@@ -204,9 +217,11 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
 
     X_WO0 = RigidTransform([0.0, 0.0, 0.0])
     q0 = initial_grasp(obj, X_WO0, HandModel())
-    tips = [
-        plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"finger{k}_distal"))[0]
-        for k in range(N_FINGERS)
-    ]
+    tips, links = _hand_geometries(plant, scene_graph, hand)
+    # The hand is solid to the object and the pedestal; against itself only the fingertips
+    # touch (neighbouring links overlap at their joints by design).
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(links))
+        .ExcludeBetween(GeometrySet(links), GeometrySet(tips)))
     return World(plant, scene_graph, hand, object_instance, body, tips, q0, X_WO0)
 

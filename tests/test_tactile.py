@@ -39,7 +39,7 @@ def squeezing():
 
 
 def _read(world, results, poses, **kwargs):
-    dut = TactileSensorArray(world.plant, **kwargs)
+    dut = TactileSensorArray(world.plant, world.fingertip_geometries, **kwargs)
     context = dut.CreateDefaultContext()
     dut.GetInputPort("contact_results").FixValue(context, results)
     dut.GetInputPort("body_poses").FixValue(context, poses)
@@ -92,7 +92,7 @@ def test_noise_has_the_configured_spread(squeezing):
     _, _, exact_p = _read(world, results, poses)
     forces, points = [], []
     for kwargs in ({"force_noise": 0.1}, {"position_noise": 0.001}):
-        dut = TactileSensorArray(world.plant, seed=3, **kwargs)
+        dut = TactileSensorArray(world.plant, world.fingertip_geometries, seed=3, **kwargs)
         for _ in range(400):
             context = dut.CreateDefaultContext()
             dut.GetInputPort("contact_results").FixValue(context, results)
@@ -166,7 +166,8 @@ def test_bias_stays_while_the_noise_is_drawn_afresh(squeezing):
     world, results, poses, _ = squeezing
     _, _, exact = _read(world, results, poses)
     _, _, biased = _read(world, results, poses, position_bias=BIAS, seed=3)
-    dut = TactileSensorArray(world.plant, position_noise=0.001, position_bias=BIAS, seed=3)
+    dut = TactileSensorArray(world.plant, world.fingertip_geometries, position_noise=0.001,
+                             position_bias=BIAS, seed=3)
     readings = []
     for i in range(200):
         context = dut.CreateDefaultContext()
@@ -253,7 +254,8 @@ def test_the_diagram_gives_the_sensors_the_scenario_s_bias_and_seed():
     simulator.AdvanceTo(0.02)  # all four fingertips touch by then
     wired = handles.tactile.GetOutputPort("p_TC").Eval(
         handles.tactile.GetMyContextFromRoot(context))
-    reference = TactileSensorArray(plant, position_bias=0.001, seed=5)
+    reference = TactileSensorArray(plant, handles.world.fingertip_geometries, position_bias=0.001,
+                                   seed=5)
     reference_context = reference.CreateDefaultContext()
     for port in ("contact_results", "body_poses"):
         source = plant.GetOutputPort(port).Eval(plant_context)

@@ -147,3 +147,39 @@ def test_only_the_sim_side_reads_the_com_offset():
     readers = {p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*.py")
                if "com_offset" in p.read_text()}
     assert readers == {"scenario.py", "world.py"}
+
+
+def _pushed_up(overrides):
+    """The paper's cylinder in the plant-only hold, pushed up with 30 N from 0.1 s to 1.2 s:
+    the object's height and the hand bodies it touches (point contact) at the end."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_gait.diagram import build_diagram
+
+    scenario = load_scenario(None, [
+        "task.lift=0.0", "disturbance=[{start: 0.1, end: 1.2, force: [0.0, 0.0, 30.0]}]",
+        *overrides])
+    handles = build_diagram(scenario, controller="hold")
+    simulator = Simulator(handles.diagram)
+    context = simulator.get_mutable_context()
+    plant = handles.world.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    handles.world.set_initial_state(plant_context)
+    simulator.AdvanceTo(1.2)
+    z = plant.EvalBodyPoseInWorld(plant_context, handles.world.object_body).translation()[2]
+    results = plant.get_contact_results_output_port().Eval(plant_context)
+    touched = set()
+    for i in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(i)
+        for index in (info.bodyA_index(), info.bodyB_index()):
+            if plant.get_body(index).model_instance() == handles.world.hand:
+                touched.add(plant.get_body(index).name())
+    return z, touched
+
+
+def test_the_hand_is_solid_an_object_pushed_into_it_stops_there():
+    # On a slippery cylinder (10 cm tall) 30 N up overcomes the fingertips' grip: it slides up
+    # between them until it meets the palm's underside (z 0.091), and stays there.
+    z, touched = _pushed_up(["object.friction=0.1"])
+    assert touched == {"palm"}
+    assert 0.091 - 0.05 < z < 0.091 + 0.003 - 0.05  # its top at the palm, 3 mm in at most

@@ -83,7 +83,7 @@ class ObjectTracker(LeafSystem):
         self._sigma_angle = float(sensors.tracker_angle_noise)
         # Draws happen only in the events below, one per frame, so a Generator held here (not in
         # the Context) still gives one draw per frame.
-        self._rng = np.random.default_rng(seed)
+        self._rng = np.random.default_rng([seed, 2])  # a stream apart from the tactile array's
 
         self._poses = self.DeclareAbstractInputPort(
             "body_poses", AbstractValue.Make([RigidTransform()]))

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import GeometryId
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import LeafSystem, ValueProducer
@@ -96,7 +97,8 @@ class TactileSensorArray(LeafSystem):
         - p_TC
     """
 
-    def __init__(self, plant: MultibodyPlant, force_noise: float = 0.0,
+    def __init__(self, plant: MultibodyPlant, fingertip_geometries: list[GeometryId],
+                 force_noise: float = 0.0,
                  position_noise: float = 0.0, position_bias: float = 0.0, seed: int = 0,
                  timer: TickTimer | None = None):
         super().__init__()
@@ -108,11 +110,10 @@ class TactileSensorArray(LeafSystem):
         # X_BT of each fingertip frame as float rows [R | p] (3 x 4): composing it with the body
         # pose in floats avoids RigidTransform's @, whose pydrake shape wrapper costs ~10 µs.
         self._X_BT = [f.GetFixedPoseInBodyFrame().GetAsMatrix34().tolist() for f in tips]
-        inspector_ids = [plant.GetCollisionGeometriesForBody(f.body()) for f in tips]
+        # Only the fingertip spheres sense: a contact on a link is felt through the joints.
         # Keyed by the ids' integer values: hashing a GeometryId goes through its Python
         # binding (~1 µs a lookup), an int does not.
-        self._finger_of_geometry = {
-            g.get_value(): k for k, ids in enumerate(inspector_ids) for g in ids}
+        self._finger_of_geometry = {g.get_value(): k for k, g in enumerate(fingertip_geometries)}
         self._finger_of_body = {b: k for k, b in enumerate(self._body_index)}
         self._force_noise = force_noise
         self._position_noise = position_noise
