@@ -6,10 +6,26 @@ from drake_gait.hand import N_JOINTS
 from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 DROP_HEIGHT = 0.02
-"""A drop: the object is this far (m) below the height the task wants it at — well below its
-lifted height, and beyond what a mass the controller underestimates sags it during the lift..."""
+""""fell": the object is this far (m) below the height the task wants it at — well below its
+lifted height, and beyond what a mass the controller underestimates sags it during the lift."""
+DROP_PEDESTAL_CLEARANCE = 0.001
+""""on_pedestal": after the lift, the object's lowest point is at most this high (m) above the
+pedestal's top, where it sat at t = 0, while the desired pose holds it higher..."""
+DROP_PEDESTAL_TIME = 0.5
+"""...for this long (s): the pedestal carries it, not the hand."""
+DROP_POSITION_ERROR = 0.025
+""""position_error": after the lift, |p_WO − p_WOd| exceeds this (m) — more than twice the
+acceptance bound on a held run (10 mm), so the grasp has lost the object's position."""
 DROP_NO_CONTACT_TIME = 0.2
-"""...or no fingertip has touched it for this long (s)."""
+""""no_contact": no fingertip has touched the object for this long (s)."""
+DROP_REASONS = {
+    "fell": "fell well below its lifted height",
+    "on_pedestal": "rests on the pedestal, not in the hand",
+    "position_error": "is far off its desired position",
+    "no_contact": "no fingertip touches it",
+}
+"""Each drop rule's name (metrics.json's ``drop_reason``) and what it means, in the order in
+which a tie at one sample is broken."""
 
 
 def quat_to_rotation(q_wxyz: np.ndarray) -> np.ndarray:
@@ -42,33 +58,57 @@ def position_error(pose: np.ndarray, pose_desired: np.ndarray) -> np.ndarray:
 
 
 def drop_time(t: np.ndarray, pose: np.ndarray, pose_desired: np.ndarray,
-              normal_force: np.ndarray) -> tuple[float | None, str | None]:
-    """The first time the object counts as dropped, and why ("height" or "no_contact"), or
-    (None, None).
+              normal_force: np.ndarray, lift_duration: float,
+              pedestal_clearance) -> tuple[float | None, str | None]:
+    """The first time the object counts as dropped, and by which rule of DROP_REASONS, or
+    (None, None). The earliest rule to fire names the drop.
 
-    "height": the object is more than DROP_HEIGHT below the desired height at that sample.
+    "fell": the object is more than DROP_HEIGHT below the desired height at that sample.
+    "on_pedestal": from ``lift_duration`` on, the object's lowest point has been at most
+    DROP_PEDESTAL_CLEARANCE above the pedestal's top (lower counts too: pressed into it) while
+    the desired pose's is higher, for DROP_PEDESTAL_TIME.
+    "position_error": from ``lift_duration`` on, |p_WO − p_WOd| > DROP_POSITION_ERROR.
     "no_contact": no fingertip has pressed on it above the tactile threshold for
-    DROP_NO_CONTACT_TIME, measured from the first untouched sample of that stretch.
+    DROP_NO_CONTACT_TIME.
+    A stretch's time counts from its first sample. ``pedestal_clearance(poses)`` gives the
+    height (m) of the object's lowest point above the pedestal's top at poses (n, 7) (the sim
+    side's ``World.pedestal_clearance``). A NaN desired pose never counts towards a drop.
     """
     t = np.asarray(t, dtype=float)
     if len(t) == 0:
         return None, None
-    with np.errstate(invalid="ignore"):  # a NaN desired pose never counts as a drop
-        low = np.flatnonzero(pose[:, 2] < pose_desired[:, 2] - DROP_HEIGHT)
-    candidates = []
-    if len(low):
-        candidates.append((float(t[low[0]]), "height"))
+    lifted = t >= lift_duration
+    with np.errstate(invalid="ignore"):
+        fell = pose[:, 2] < pose_desired[:, 2] - DROP_HEIGHT
+        on_pedestal = lifted & (pedestal_clearance(pose) <= DROP_PEDESTAL_CLEARANCE) & (
+            pedestal_clearance(pose_desired) > DROP_PEDESTAL_CLEARANCE)
+        off = lifted & (position_error(pose, pose_desired) > DROP_POSITION_ERROR)
     untouched = ~np.any(np.asarray(normal_force) > CONTACT_THRESHOLD, axis=1)
-    # Start time of the untouched stretch each sample belongs to (the sample itself if touched).
-    starts = np.where(untouched & ~np.r_[False, untouched[:-1]], t, -np.inf)
-    starts = np.maximum.accumulate(starts)
-    free_for = np.where(untouched, t - starts, 0.0)
-    long = np.flatnonzero(free_for >= DROP_NO_CONTACT_TIME - 1e-9)
-    if len(long):
-        candidates.append((float(t[long[0]]), "no_contact"))
-    if not candidates:
+    fired = {
+        "fell": _first_time(t, fell),
+        "on_pedestal": _first_time(t, _lasted(t, on_pedestal, DROP_PEDESTAL_TIME)),
+        "position_error": _first_time(t, off),
+        "no_contact": _first_time(t, _lasted(t, untouched, DROP_NO_CONTACT_TIME)),
+    }
+    fired = [(fired[why], why) for why in DROP_REASONS if fired[why] is not None]
+    if not fired:
         return None, None
-    return min(candidates)
+    return min(fired, key=lambda c: c[0])  # min keeps the first of a tie: DROP_REASONS' order
+
+
+def _lasted(t: np.ndarray, condition: np.ndarray, duration: float) -> np.ndarray:
+    """Whether, at each sample, ``condition`` has held since a sample at least ``duration``
+    (s) earlier, without a break."""
+    # Start time of the stretch each sample belongs to (-inf where the condition fails).
+    starts = np.where(condition & ~np.r_[False, condition[:-1]], t, -np.inf)
+    starts = np.maximum.accumulate(starts)
+    return condition & (t - starts >= duration - 1e-9)
+
+
+def _first_time(t: np.ndarray, flags: np.ndarray) -> float | None:
+    """The time of the first sample flagged, or None."""
+    hits = np.flatnonzero(flags)
+    return float(t[hits[0]]) if len(hits) else None
 
 
 def gait_windows(breaking_finger: np.ndarray) -> list[tuple[int, int, int]]:
@@ -160,12 +200,14 @@ def fingertip_placement(q: np.ndarray, pose: np.ndarray, fingertip_positions,
     return azimuth, r[..., 2]
 
 
-def compute_metrics(log: dict, lift_duration: float, wall_time_s: float,
+def compute_metrics(log: dict, lift_duration: float, pedestal_clearance, wall_time_s: float,
                     controller_tick_ms: dict | None, solver_failures: int) -> dict:
     """The metrics.json of DESIGN §4 from a run's log arrays (any length, even empty: a run
-    stopped at its first step still reports). Values that cannot be computed are None."""
+    stopped at its first step still reports). Values that cannot be computed are None.
+    ``pedestal_clearance`` as for :func:`drop_time`."""
     t, pose, desired = log["t"], log["object_pose"], log["object_pose_desired"]
-    dropped_at, reason = drop_time(t, pose, desired, log["normal_force"])
+    dropped_at, reason = drop_time(t, pose, desired, log["normal_force"], lift_duration,
+                                   pedestal_clearance)
     metrics = {
         "dropped": dropped_at is not None,
         "drop_time_s": dropped_at,

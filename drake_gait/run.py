@@ -27,7 +27,14 @@ from pydrake.systems.framework import EventStatus
 
 from drake_gait.diagram import LOG_PERIOD, Handles, build_diagram
 from drake_gait.hand import HandModel
-from drake_gait.metrics import DROP_NO_CONTACT_TIME, compute_metrics, drop_time, json_safe
+from drake_gait.metrics import (
+    DROP_NO_CONTACT_TIME,
+    DROP_PEDESTAL_TIME,
+    DROP_REASONS,
+    compute_metrics,
+    drop_time,
+    json_safe,
+)
 from drake_gait.plots import plot_run
 from drake_gait.scenario import Scenario
 
@@ -205,8 +212,7 @@ def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
             simulator.Initialize()
             if record and handles.visualizer is not None:
                 handles.visualizer.StartRecording()
-            if _advance(simulator, handles, scenario.task.duration, wall_start, progress,
-                        signals):
+            if _advance(simulator, handles, scenario.task, wall_start, progress, signals):
                 stopped = "dropped"
         except Stop:
             pass
@@ -233,7 +239,7 @@ def _finish(scenario, out, handles, root, monitor, meshcat, wall_start, stopped,
     counts = {name: int(system.GetOutputPort(port).Eval(system.GetMyContextFromRoot(root))[0])
               for name, (system, port) in handles.counters.items()}
     metrics = compute_metrics(
-        log, scenario.task.lift_duration, wall,
+        log, scenario.task.lift_duration, handles.world.pedestal_clearance, wall,
         handles.timer.summary() if handles.timer else None,
         counts.get("lp_failures", 0) + counts.get("qp_failures", 0))
     metrics.update(counts)
@@ -261,17 +267,18 @@ def _finish(scenario, out, handles, root, monitor, meshcat, wall_start, stopped,
     return metrics, EXIT_ERROR if failed else EXIT_OK
 
 
-def _advance(simulator, handles: Handles, duration, wall_start, progress,
+def _advance(simulator, handles: Handles, task, wall_start, progress,
              signals: _Signals) -> bool:
-    """Advances in chunks, showing progress; returns True when it stopped because the object
-    was dropped (the same test as the metrics', on the log so far), False at the end or once a
-    signal ended a step early."""
+    """Advances in chunks to ``task.duration``, showing progress; returns True when it stopped
+    because the object was dropped (the same test as the metrics', on the log so far), False at
+    the end or once a signal ended a step early."""
     plant = handles.world.plant
     root = simulator.get_mutable_context()
     plant_context = plant.GetMyContextFromRoot(root)
     z0 = handles.world.X_WO0.translation()[2]
-    # Enough log to see a whole no-contact stretch that ends in this chunk.
-    window = DROP_NO_CONTACT_TIME + CHUNK + 2 * LOG_PERIOD
+    duration = task.duration
+    # Enough log to see a whole stretch of a timed drop rule that ends in this chunk.
+    window = max(DROP_NO_CONTACT_TIME, DROP_PEDESTAL_TIME) + CHUNK + 2 * LOG_PERIOD
     if progress:
         progress.write(f"  simulating {duration:.1f} s\n")
         progress.flush()
@@ -292,13 +299,11 @@ def _advance(simulator, handles: Handles, duration, wall_start, progress,
                            f"wall {wall:6.1f} s   object z {1e3 * (z - z0):+6.1f} mm"
                            f"{'' if tty else chr(10)}")
             progress.flush()
-        dropped_at, reason = _recent_drop(handles, root, t - window)
+        dropped_at, reason = _recent_drop(handles, root, t - window, task.lift_duration)
         if dropped_at is not None:
             if progress:
-                why = {"height": "fell well below its lifted height",
-                       "no_contact": "no fingertip touches it"}[reason]
-                progress.write(f"\n  object dropped at t = {dropped_at:.2f} s ({why}); "
-                               "stopping\n")
+                progress.write(f"\n  object dropped at t = {dropped_at:.2f} s (it "
+                               f"{DROP_REASONS[reason]}); stopping\n")
             return True
     if signals.received is not None and progress:
         progress.write(f"\n  {signal.Signals(signals.received).name} at t = {t:.2f} s; "
@@ -306,7 +311,7 @@ def _advance(simulator, handles: Handles, duration, wall_start, progress,
     return False
 
 
-def _recent_drop(handles: Handles, root, since: float):
+def _recent_drop(handles: Handles, root, since: float, lift_duration: float):
     """metrics.drop_time over the logged samples from ``since`` on."""
     loggers = handles.loggers
     t = loggers["state"].FindLog(root).sample_times()
@@ -314,15 +319,20 @@ def _recent_drop(handles: Handles, root, since: float):
     t = t[first:]
     if len(t) == 0:
         return None, None
-    x = loggers["state"].FindLog(root).data()[:, first:].T
-    i0 = handles.world.object_body.floating_positions_start()
-    pose = np.zeros((len(t), 7))
-    pose[:, 2] = x[:, i0 + 6]
+    pose = _object_pose(handles.world, loggers["state"].FindLog(root).data()[:, first:].T)
     n = len(t)
     desired = loggers["object_pose_desired"].FindLog(root).data()[:, first:first + n].T
     force = loggers["normal_force"].FindLog(root).data()[:, first:first + n].T
     n = min(n, len(desired), len(force))
-    return drop_time(t[:n], pose[:n], desired[:n], force[:n])
+    return drop_time(t[:n], pose[:n], desired[:n], force[:n], lift_duration,
+                     handles.world.pedestal_clearance)
+
+
+def _object_pose(world, x: np.ndarray) -> np.ndarray:
+    """The object's poses (N, 7) [x, y, z, qw, qx, qy, qz] in W from logged plant states
+    (N, nx): a free body's positions are [qw, qx, qy, qz, x, y, z]."""
+    i0 = world.object_body.floating_positions_start()
+    return np.hstack([x[:, i0 + 4:i0 + 7], x[:, i0:i0 + 4]])
 
 
 def _crossed(t: float, every: float) -> bool:
@@ -341,8 +351,6 @@ def collect_log(handles: Handles, root) -> dict:
     joints = [plant.get_joint(j) for j in plant.GetJointIndices(world.hand)]
     hand_q = [j.position_start() for j in joints if j.num_positions() == 1]
     hand_v = [nq + j.velocity_start() for j in joints if j.num_velocities() == 1]
-    i0 = world.object_body.floating_positions_start()
-    quat, xyz = x[:, i0:i0 + 4], x[:, i0 + 4:i0 + 7]
 
     def logged(name, width, fill=np.nan):
         if name not in handles.loggers:
@@ -352,7 +360,7 @@ def collect_log(handles: Handles, root) -> dict:
 
     return {
         "t": t,
-        "object_pose": np.hstack([xyz, quat]),
+        "object_pose": _object_pose(world, x),
         "object_pose_desired": logged("object_pose_desired", 7),
         "q": x[:, hand_q],
         "v": x[:, hand_v],

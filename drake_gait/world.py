@@ -2,9 +2,9 @@
 
 Only this module, the sensors and the metrics know the object's true shape, mass and friction.
 The object is a free body under gravity resting on a pedestal at t = 0, its centre at the grasp
-height z = 0; the initial grasp is computed for whatever object the scenario names: each fingertip
-is placed on the object's surface straight in from its knuckle, and the joint angles come from
-inverse kinematics within the joint limits.
+height z = 0 and its lowest point on the pedestal's top; the initial grasp is computed for
+whatever object the scenario names: each fingertip is placed on the object's surface straight in
+from its knuckle, and the joint angles come from inverse kinematics within the joint limits.
 """
 
 import dataclasses as dc
@@ -38,6 +38,7 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel, add_hand, finger_slice
+from drake_gait.metrics import quat_to_rotation
 from drake_gait.scenario import ObjectConfig, Scenario
 
 FINGERTIP_FRICTION = 1.5
@@ -64,6 +65,18 @@ class World:
     """The initial grasp: the hand's 12 joint angles."""
     X_WO0: RigidTransform
     """The object's pose at t = 0."""
+    object_config: ObjectConfig
+    """The object's true shape (and mass, friction), which only the sim side knows."""
+    pedestal_top_z: float
+    """Height (m) of the pedestal's top face in W, where the object's lowest point is at t = 0."""
+
+    def pedestal_clearance(self, pose: np.ndarray) -> np.ndarray:
+        """How high (m) the object's lowest point is above the pedestal's top, at poses (N, 7)
+        [x, y, z, qw, qx, qy, qz] in W (a logged ``object_pose``): 0 where it sat at t = 0,
+        negative below the top (pressed into it, or beside it and lower)."""
+        pose = np.asarray(pose, dtype=float).reshape(-1, 7)
+        depth = lowest_point_depth(self.object_config, quat_to_rotation(pose[:, 3:7]))
+        return pose[:, 2] - depth - self.pedestal_top_z
 
     def set_initial_state(self, plant_context) -> None:
         self.plant.SetPositions(plant_context, self.hand, self.q0)
@@ -80,6 +93,22 @@ def object_shape(obj: ObjectConfig):
         "sphere": lambda: Sphere(s[0]),
         "ellipsoid": lambda: Ellipsoid(s[0], s[1], s[2]),
         "box": lambda: Box(s[0], s[1], s[2]),
+    }[obj.shape]()
+
+
+def lowest_point_depth(obj: ObjectConfig, R_WO: np.ndarray) -> np.ndarray:
+    """How far (m) below its origin the object reaches at orientations R_WO (N, 3, 3): its
+    shape's support function h(u_O) = max over its points p_O of u_O · p_O, along
+    u_O = R_WOᵀ (−z_W)."""
+    u = -np.asarray(R_WO, dtype=float)[:, 2, :]  # row 2 of R_WO is z_W in O
+    ux, uy, uz = np.abs(u).T
+    s = obj.size
+    return {
+        "cylinder": lambda: s[1] / 2 * uz + s[0] * np.hypot(ux, uy),
+        "capsule": lambda: s[1] / 2 * uz + s[0],
+        "sphere": lambda: np.full(len(u), s[0]),
+        "ellipsoid": lambda: np.sqrt((s[0] * ux) ** 2 + (s[1] * uy) ** 2 + (s[2] * uz) ** 2),
+        "box": lambda: (s[0] * ux + s[1] * uy + s[2] * uz) / 2,
     }[obj.shape]()
 
 
@@ -205,5 +234,6 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
         plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"finger{k}_distal"))[0]
         for k in range(N_FINGERS)
     ]
-    return World(plant, scene_graph, hand, object_instance, body, tips, q0, X_WO0)
+    return World(plant, scene_graph, hand, object_instance, body, tips, q0, X_WO0, obj,
+                 X_WP.translation()[2] + h / 2)
 

@@ -20,6 +20,8 @@ from drake_gait.gait_lp import GaitLp
 from drake_gait.metrics import (
     DROP_HEIGHT,
     DROP_NO_CONTACT_TIME,
+    DROP_PEDESTAL_TIME,
+    DROP_POSITION_ERROR,
     compute_metrics,
     drop_time,
     json_safe,
@@ -259,47 +261,102 @@ def test_an_object_the_world_cannot_build_is_bad_input(monkeypatch, tmp_path, ca
 
 # --- drop detection and metrics, on made-up logs ----------------------------------------------
 
+LIFT = 0.011  # m: the made-up logs' task lifts the object this far...
+LIFT_DURATION = 0.5  # ...over this long (s)
+
+
 def _log(n=100, dt=0.01):
+    """A made-up log of an object held at its lifted height by four fingertips."""
     t = np.arange(n) * dt
     pose = np.zeros((n, 7))
     pose[:, 3] = 1.0
     desired = pose.copy()
-    desired[:, 2] = 0.011
-    pose[:, 2] = 0.011
+    desired[:, 2] = LIFT
+    pose[:, 2] = LIFT
     force = np.full((n, 4), 2.0)
     return t, pose, desired, force
 
 
+def _clearance(pose):
+    """The made-up logs' object is a point that sat on the pedestal at z = 0."""
+    return pose[:, 2]
+
+
+def _drop(t, pose, desired, force):
+    return drop_time(t, pose, desired, force, LIFT_DURATION, _clearance)
+
+
 def test_drop_by_height_is_relative_to_the_desired_height():
     t, pose, desired, force = _log()
-    assert drop_time(t, pose, desired, force) == (None, None)
-    pose[40:, 2] = 0.011 - 0.8 * DROP_HEIGHT  # sagging, not dropped
-    assert drop_time(t, pose, desired, force) == (None, None)
-    pose[60:, 2] = 0.011 - 1.5 * DROP_HEIGHT  # fallen well below the lifted height
-    assert drop_time(t, pose, desired, force) == (pytest.approx(0.6), "height")
-    desired[:, 2] = np.nan  # no desired pose logged: never a drop by height
-    assert drop_time(t, pose, desired, force) == (None, None)
+    assert _drop(t, pose, desired, force) == (None, None)
+    pose[40:, 2] = LIFT - 0.8 * DROP_HEIGHT  # sagging, not dropped
+    assert _drop(t, pose, desired, force) == (None, None)
+    pose[60:, 2] = LIFT - 1.5 * DROP_HEIGHT  # fallen well below the lifted height
+    assert _drop(t, pose, desired, force) == (pytest.approx(0.6), "fell")
+    desired[:, 2] = np.nan  # no desired pose logged: never a drop
+    assert _drop(t, pose, desired, force) == (None, None)
 
 
 def test_drop_by_lost_contact_needs_the_whole_stretch():
     t, pose, desired, force = _log()
     force[20:35] = 0.0  # 0.15 s untouched: not a drop
-    assert drop_time(t, pose, desired, force) == (None, None)
+    assert _drop(t, pose, desired, force) == (None, None)
     force[50:] = 0.0
-    when, why = drop_time(t, pose, desired, force)
+    when, why = _drop(t, pose, desired, force)
     assert why == "no_contact" and when == pytest.approx(0.5 + DROP_NO_CONTACT_TIME)
     force[50:, 2] = 1.0  # one fingertip still touching
-    assert drop_time(t, pose, desired, force) == (None, None)
+    assert _drop(t, pose, desired, force) == (None, None)
+
+
+def test_drop_on_the_pedestal_needs_half_a_second_after_the_lift():
+    """Back down at its initial height (within 1 mm above, or pressed into the pedestal) while
+    the task wants it lifted: 0.4 s is not a drop, 0.6 s is, from 0.5 s on; resting there
+    before the lift has ended does not count, nor does a task that does not lift it."""
+    t, pose, desired, force = _log(n=200)
+    pose[100:141, 2] = 0.0009  # 1.0-1.4 s
+    assert _drop(t, pose, desired, force) == (None, None)
+    pose[100:161, 2] = -0.0009  # 1.0-1.6 s, pressed 0.9 mm into it
+    assert _drop(t, pose, desired, force) == (pytest.approx(1.0 + DROP_PEDESTAL_TIME),
+                                              "on_pedestal")
+    pose[100:161, 2] = 0.0011  # 1.1 mm above the pedestal: off it
+    assert _drop(t, pose, desired, force) == (None, None)
+
+    t, pose, desired, force = _log(n=200)
+    pose[:91, 2] = 0.0  # on the pedestal until 0.9 s: 0.4 s of it after the lift
+    assert _drop(t, pose, desired, force) == (None, None)
+    pose[:, 2] = desired[:, 2] = 0.0  # a task without a lift
+    assert _drop(t, pose, desired, force) == (None, None)
+
+
+def test_drop_by_position_error_after_the_lift():
+    """|p_WO − p_WOd| of 24 mm is not a drop, of 26 mm is, at once, but only after the lift."""
+    t, pose, desired, force = _log(n=200)
+    pose[:30, 0] = 0.04  # before the lift ends
+    pose[120:, 0] = 0.024
+    assert _drop(t, pose, desired, force) == (None, None)
+    pose[150:, 1] = 0.010  # 26 mm off
+    assert np.hypot(0.024, 0.010) > DROP_POSITION_ERROR
+    assert _drop(t, pose, desired, force) == (pytest.approx(1.5), "position_error")
+
+
+def test_the_earliest_rule_names_the_drop():
+    t, pose, desired, force = _log(n=200)
+    pose[100:, 2] = 0.0  # on the pedestal from 1.0 s: fires at 1.5 s
+    pose[130:, 0] = 0.03  # 30 mm off from 1.3 s
+    assert _drop(t, pose, desired, force) == (pytest.approx(1.3), "position_error")
+    pose[130:, 0] = 0.0
+    pose[160:, 0] = 0.03  # 30 mm off from 1.6 s
+    assert _drop(t, pose, desired, force) == (pytest.approx(1.5), "on_pedestal")
 
 
 def test_metrics_of_a_run_stopped_at_its_first_sample_are_valid_json():
     t, pose, desired, force = _log(n=1)
     log = {"t": t, "object_pose": pose, "object_pose_desired": desired, "normal_force": force,
            "breaking_finger": np.array([-1]), "quality_rate": np.array([np.nan])}
-    m = compute_metrics(log, 1.0, 0.5, None, 0)
+    m = compute_metrics(log, 1.0, _clearance, 0.5, None, 0)
     assert m["sim_time_s"] == 0.0 and m["dropped"] is False
     empty = {k: v[:0] for k, v in log.items()}
-    m = compute_metrics(empty, 1.0, 0.0, None, 0)
+    m = compute_metrics(empty, 1.0, _clearance, 0.0, None, 0)
     assert m["lift_m"] is None and m["realtime_factor"] is None
     text = json.dumps(json_safe({"a": np.float64("nan"), "b": [np.inf, 1.0], "c": np.int64(3)}),
                       allow_nan=False)
@@ -426,13 +483,35 @@ def test_a_hard_push_down_is_a_drop_that_exits_3_with_every_output(tmp_path, cap
     assert "DROPPED" in capsys.readouterr().out
     metrics, log = assert_outputs(out, recording=True)
     assert metrics["dropped"] is True and metrics["stopped"] == "dropped"
-    assert metrics["drop_reason"] == "height"
+    assert metrics["drop_reason"] == "fell"
     assert 0.3 < metrics["drop_time_s"] < 1.0
     # Stopped early: within a progress chunk of the drop, and the log ends there too.
     assert metrics["sim_time_s"] <= metrics["drop_time_s"] + run_module.CHUNK + 1e-9
     assert log["t"][-1] == pytest.approx(metrics["sim_time_s"])
     z, z_desired = log["object_pose"][:, 2], log["object_pose_desired"][:, 2]
     assert np.min(z - z_desired) < -DROP_HEIGHT
+
+
+def test_an_object_pressed_onto_the_pedestal_is_a_drop_that_exits_3(tmp_path, capsys):
+    """30 N straight down from 1.5 s, after the 1 s lift, for 2 s: the push drives the cylinder
+    11 mm back down onto the pedestal, where the hand still touches it and it stays within
+    25 mm of its desired pose (so neither "no_contact" nor "position_error" fires, and the
+    pedestal keeps it from falling 20 mm). Only the pedestal rule sees that the hand no longer
+    carries it: a drop 0.5 s after it landed, with every output written up to then."""
+    out = tmp_path / "out"
+    code = cli(["run", CYLINDER, "--out", out, "--no-recording", "--set", "task.duration=4.5",
+                "--set", "disturbance=[{start: 1.5, end: 3.5, force: [0, 0, -30]}]"])
+    assert code == 3
+    assert "DROPPED" in capsys.readouterr().out
+    metrics, log = assert_outputs(out, recording=False)
+    assert metrics["dropped"] is True and metrics["stopped"] == "dropped"
+    assert metrics["drop_reason"] == "on_pedestal"
+    assert 1.5 + DROP_PEDESTAL_TIME <= metrics["drop_time_s"] < 1.5 + DROP_PEDESTAL_TIME + 0.2
+    assert metrics["sim_time_s"] <= metrics["drop_time_s"] + run_module.CHUNK + 1e-9
+    assert log["t"][-1] == pytest.approx(metrics["sim_time_s"])
+    landed = log["t"] >= metrics["drop_time_s"] - DROP_PEDESTAL_TIME
+    # Back at its initial height z = 0: within 1 mm above it, pressed < 1 mm into the pedestal.
+    assert np.abs(log["object_pose"][landed, 2]).max() < 1.5e-3
 
 
 def test_an_exception_in_the_loop_still_writes_the_outputs(monkeypatch, tmp_path):

@@ -92,7 +92,7 @@ def test_gait_metrics_come_from_the_logged_quality_rate():
            "breaking_finger": np.array([-1, 2, 2, 2, 2, -1, 0, 0, -1, -1]),
            "quality_rate": np.array([np.nan, 1e-3, 2e-3, -1e-4, 1e-3, np.nan, 1e-3, 0.0,
                                      np.nan, np.nan])}
-    m = compute_metrics(log, 0.0, 1.0, None, 0)
+    m = compute_metrics(log, 0.0, lambda poses: poses[:, 2] + 0.05, 1.0, None, 0)
     assert m["gait_count"] == 2
     assert m["gait_quality_rate_positive"] == pytest.approx(4 / 6)
     assert m["max_yaw_rad"] == pytest.approx(0.0)

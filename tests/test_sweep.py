@@ -235,8 +235,8 @@ HELD = {"dropped": False, "rotation_rad": 7.0, "stopped": "completed"}
 @pytest.mark.parametrize("outcome, expected", [
     (_outcome(0, HELD), ("ok", True, "")),
     (_outcome(0, {**HELD, "rotation_rad": 5.0}), ("ok", False, "rotation 5.00 rad < 6.28 rad")),
-    (_outcome(3, {**HELD, "dropped": True, "drop_time_s": 12.345, "drop_reason": "height"}),
-     ("ok", False, "dropped at 12.35 s (height)")),
+    (_outcome(3, {**HELD, "dropped": True, "drop_time_s": 12.345, "drop_reason": "fell"}),
+     ("ok", False, "dropped at 12.35 s (fell)")),
     (_outcome(3, {**HELD, "stopped": "error", "error": "RuntimeError at t = 3 s: boom"}),
      ("failed", False, "simulation failed: RuntimeError at t = 3 s: boom")),
     (_outcome(None, None, timed_out=True), ("failed", False, "timed out after 30 s")),

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RollPitchYaw
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_gait.scenario import load_scenario
-from drake_gait.world import add_world, surface_point
+from drake_gait.scenario import ObjectConfig, load_scenario
+from drake_gait.world import add_world, lowest_point_depth, surface_point
 
 # Objects across DESIGN §3's range; the grasp must be computed for each, not tabled.
 OBJECTS = [
@@ -58,6 +59,10 @@ def test_initial_grasp_touches_every_object_and_it_rests_on_the_pedestal(overrid
                     if inspector.GetName(g) == "pedestal")
     d = query.ComputeSignedDistancePairClosestPoints(object_geometry, pedestal).distance
     assert abs(d) < 1e-6
+    # Its lowest point is on the pedestal's top, by the metrics' account too.
+    X_WO0 = world.X_WO0
+    pose = np.r_[X_WO0.translation(), X_WO0.rotation().ToQuaternion().wxyz()]
+    assert world.pedestal_clearance(pose) == pytest.approx([0.0], abs=1e-12)
     q = world.q0
     hand = plant.GetJointIndices(world.hand)
     lo = np.concatenate([plant.get_joint(j).position_lower_limits() for j in hand])
@@ -80,9 +85,36 @@ def _ellipsoid_gap(world, plant_context, tip, inspector):
     return np.linalg.norm(p_OT) * (1 - 1 / on_surface) - inspector.GetShape(tip).radius()
 
 
-def test_surface_point_of_an_ellipse_and_a_box():
-    from drake_gait.scenario import ObjectConfig
+def _tilted(roll: float) -> np.ndarray:
+    """R_WO (1, 3, 3) of an object turned by ``roll`` about x."""
+    return RollPitchYaw(roll, 0.0, 0.0).ToRotationMatrix().matrix()[None]
 
+
+def test_lowest_point_depth_of_each_shape_upright_on_its_side_and_tilted():
+    cylinder = ObjectConfig(shape="cylinder", size=[0.03, 0.10])
+    capsule = ObjectConfig(shape="capsule", size=[0.03, 0.06])
+    sphere = ObjectConfig(shape="sphere", size=[0.04])
+    ellipsoid = ObjectConfig(shape="ellipsoid", size=[0.04, 0.03, 0.05])
+    box = ObjectConfig(shape="box", size=[0.08, 0.06, 0.1])
+    for obj in (cylinder, capsule, sphere, ellipsoid, box):
+        assert lowest_point_depth(obj, _tilted(0.0)) == pytest.approx([obj.half_extents()[2]])
+        assert lowest_point_depth(obj, _tilted(np.pi / 2)) == pytest.approx(
+            [obj.half_extents()[1]])
+    theta = 0.3
+    assert lowest_point_depth(cylinder, _tilted(theta)) == pytest.approx(
+        [0.05 * np.cos(theta) + 0.03 * np.sin(theta)])  # the rim
+    assert lowest_point_depth(capsule, _tilted(theta)) == pytest.approx(
+        [0.03 * np.cos(theta) + 0.03])  # a cap's sphere
+    assert lowest_point_depth(sphere, RollPitchYaw(0.3, -1.2, 2.0).ToRotationMatrix().matrix()[
+        None]) == pytest.approx([0.04])
+    assert lowest_point_depth(ellipsoid, _tilted(theta)) == pytest.approx(
+        [np.hypot(0.03 * np.sin(theta), 0.05 * np.cos(theta))])
+    assert lowest_point_depth(box, _tilted(np.pi / 4)) == pytest.approx(
+        [(0.03 + 0.05) / np.sqrt(2)])  # an edge
+    assert lowest_point_depth(box, _tilted(np.pi)) == pytest.approx([0.05])  # upside down
+
+
+def test_surface_point_of_an_ellipse_and_a_box():
     e = ObjectConfig(shape="ellipsoid", size=[0.04, 0.03, 0.05])
     p, n = surface_point(e, np.array([0.0, 1.0, 0.0]))
     np.testing.assert_allclose(p, [0, 0.03, 0])
