@@ -36,18 +36,23 @@ def _at_least(key: str, bound: float) -> Target:
 
 
 HELD = Target("not dropped", lambda m: not m["dropped"])
+MAX_POSITION_ERROR = 0.010
+"""m: every row's bound on the position error after the lift (some rows' are tighter); a run
+held farther off its path than this has not done its task."""
+ON_PATH = _at_most("max_position_error_m", MAX_POSITION_ERROR)
 PAPER = (HELD, _at_least("rotation_rad", TWO_TURNS), _at_most("max_position_error_m", 0.005),
          _at_most("max_orientation_error_rad", 0.02), _at_least("gait_count", 8),
          _at_least("gait_quality_rate_positive", 0.95))
-ROBUST = (HELD, _at_least("rotation_rad", TWO_TURNS), _at_most("max_position_error_m", 0.010),
+ROBUST = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
           _at_most("max_orientation_error_rad", 0.04))
-GENERAL = (HELD, _at_least("rotation_rad", 2 * math.pi))
+GENERAL = (HELD, _at_least("rotation_rad", 2 * math.pi), ON_PATH)
 
 ACCEPTANCE: dict[str, tuple[Target, ...]] = {
     "cylinder.yaml": PAPER,
     "ellipsoid.yaml": PAPER,
-    "cylinder_no_gaits.yaml": (HELD, Target("max_yaw_rad < pi/2",
-                                            lambda m: m["max_yaw_rad"] < math.pi / 2)),
+    "cylinder_no_gaits.yaml": (HELD, ON_PATH,
+                               Target("max_yaw_rad < pi/2",
+                                      lambda m: m["max_yaw_rad"] < math.pi / 2)),
     "robust_heavy.yaml": ROBUST,
     "robust_light.yaml": ROBUST,
     "robust_heavy50.yaml": ROBUST,

@@ -27,6 +27,7 @@ Spec::
       push.duration: 5.0
       seed: {integers: [0, 999999]}
     success_rotation: 6.283185307179586  # rad (default one full turn)
+    success_position_error: 0.010      # m, the most max_position_error_m may be (default 10 mm)
     target: 0.95                       # success rate the sweep must reach (exit 1 below)
     bins: 5                            # bins per numeric parameter in the report
     heatmap: [mass_error, push.force]
@@ -71,7 +72,7 @@ PUSH_FIELDS = ("force", "start", "duration", "direction")
 DERIVED = ("mass_error", "size_scale", *(f"push.{f}" for f in PUSH_FIELDS))
 """Parameters that are not a scenario field themselves but set one or more of them."""
 SPEC_KEYS = ("base", "trials", "seed", "timeout", "overrides", "parameters", "success_rotation",
-             "target", "bins", "heatmap")
+             "success_position_error", "target", "bins", "heatmap")
 DEFAULT_HEATMAP = ("mass_error", "push.force")
 METRIC_COLUMNS = ("rotation_rad", "dropped", "drop_time_s", "gait_count", "max_position_error_m",
                   "max_orientation_error_rad", "realtime_factor")
@@ -121,6 +122,8 @@ class SweepSpec:
     parameters: dict
     """Parameter name → Distribution, in the spec's order."""
     success_rotation: float = 2 * math.pi
+    success_position_error: float = 0.010
+    """m: a success holds the object within this of its desired position after the lift."""
     target: float = 0.95
     bins: int = 5
     heatmap: tuple[str, str] | None = None
@@ -211,6 +214,10 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
         parameters["push.direction"] = Distribution("uniform", (0.0, 2 * math.pi))
     success_rotation = _number(tree.get("success_rotation", 2 * math.pi), "success_rotation",
                                fail)
+    success_position_error = _number(tree.get("success_position_error", 0.010),
+                                     "success_position_error", fail)
+    if not success_position_error > 0:
+        fail("success_position_error", f"must be > 0 (m), got {success_position_error:g}")
     target = _number(tree.get("target", 0.95), "target", fail)
     if not 0 <= target <= 1:
         fail("target", f"a success rate in [0, 1], got {target:g}")
@@ -231,7 +238,8 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
         heatmap = tuple(heatmap)
     spec = SweepSpec(path=path, base=base, trials=trials, seed=seed, timeout=timeout,
                      overrides=dict(overrides), parameters=parameters,
-                     success_rotation=success_rotation, target=target, bins=bins,
+                     success_rotation=success_rotation,
+                     success_position_error=success_position_error, target=target, bins=bins,
                      heatmap=heatmap, text=text)
     if spec.grid() and trials % spec.grid_size():
         fail("trials", f"must be a multiple of the grid's {spec.grid_size()} points "
@@ -553,14 +561,16 @@ def run_trial(base: str, overrides: list[str], run_dir: str, timeout: float) -> 
             "log_tail": tail[-20:]}
 
 
-def classify(outcome: dict, timeout: float, success_rotation: float) -> tuple[str, bool, str]:
+def classify(outcome: dict, timeout: float, success_rotation: float,
+             success_position_error: float) -> tuple[str, bool, str]:
     """(status, success, reason) of a trial from what :func:`run_trial` returned (or
     ``{"error": ...}`` when the task itself failed on its worker).
 
     ok: the run finished (held or dropped) and wrote its metrics. failed: it timed out, was
     stopped by a signal, crashed, failed inside the simulation, exited with a code a run does
     not give, or wrote no metrics.json. A failed trial is never a success; a trial that ran is a
-    success when it was not dropped and turned the object at least ``success_rotation``.
+    success when it was not dropped, turned the object at least ``success_rotation`` and kept
+    it within ``success_position_error`` of its desired position after the lift.
     """
     if "error" in outcome:
         return "failed", False, f"worker error: {outcome['error']}"
@@ -580,8 +590,9 @@ def classify(outcome: dict, timeout: float, success_rotation: float) -> tuple[st
         return "failed", False, f"no metrics.json (exit code {code})"
     if m.get("stopped") == "error":
         return "failed", False, f"simulation failed: {m.get('error', 'see error.log')}"
-    if m.get("rotation_rad") is None:
-        return "failed", False, "metrics.json has no rotation_rad"
+    for key in ("rotation_rad", "max_position_error_m"):
+        if m.get(key) is None:
+            return "failed", False, f"metrics.json has no {key}"
     if m["dropped"]:
         at = m.get("drop_time_s")
         when = f" at {at:.2f} s" if at is not None else ""
@@ -590,6 +601,9 @@ def classify(outcome: dict, timeout: float, success_rotation: float) -> tuple[st
     if m["rotation_rad"] < success_rotation:
         return "ok", False, (f"rotation {m['rotation_rad']:.2f} rad < "
                              f"{success_rotation:.2f} rad")
+    if m["max_position_error_m"] > success_position_error:
+        return "ok", False, (f"position error {1e3 * m['max_position_error_m']:.1f} mm > "
+                             f"{1e3 * success_position_error:.1f} mm")
     return "ok", True, ""
 
 
@@ -625,7 +639,8 @@ def columns(spec: SweepSpec) -> list[str]:
 
 def make_row(spec: SweepSpec, trial: Trial, outcome: dict) -> dict:
     """The results.csv row of one trial (strings, as csv writes them)."""
-    status, success, reason = classify(outcome, spec.timeout, spec.success_rotation)
+    status, success, reason = classify(outcome, spec.timeout, spec.success_rotation,
+                                       spec.success_position_error)
     m = outcome.get("metrics") or {}
     row = {"trial": trial.id, "status": status, "reason": reason, "success": success}
     for name, value in trial.values.items():
@@ -993,7 +1008,8 @@ def format_report(spec: SweepSpec, s: dict, out: Path) -> str:
                f"not judged: only {s['recorded']} of {s['trials']} trials recorded")
     lines = [f"# Sweep: {spec.path.name}", "",
              f"Base scenario `{spec.base}`; {spec.trials} trials (master seed {spec.seed}); "
-             f"success = not dropped and rotation >= {spec.success_rotation:.3f} rad.", "",
+             f"success = not dropped, rotation >= {spec.success_rotation:.3f} rad and max "
+             f"position error after the lift <= {1e3 * spec.success_position_error:.1f} mm.", "",
              f"**Success rate {100 * s['rate']:.1f} %** ({s['successes']} of {s['recorded']} "
              f"recorded trials; {len(s['failed'])} failed to run). Target "
              f"{100 * spec.target:.0f} %: {verdict}.", ""]
@@ -1127,7 +1143,7 @@ def _recorded_rows(path: Path) -> tuple[list[str], list[dict]]:
     return [c for c in header if c not in fixed], rows
 
 
-OUTCOMES = ("success", "dropped", "short of a turn", "failed to run")
+OUTCOMES = ("success", "dropped", "held, not a success", "failed to run")
 
 
 def _outcome(row: dict) -> str:
@@ -1136,7 +1152,7 @@ def _outcome(row: dict) -> str:
         return "failed to run"
     if row["success"] == "True":
         return "success"
-    return "dropped" if row["dropped"] == "True" else "short of a turn"
+    return "dropped" if row["dropped"] == "True" else "held, not a success"
 
 
 def compare_sweeps(a: Path, b: Path) -> dict:

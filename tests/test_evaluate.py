@@ -30,6 +30,16 @@ def test_no_gaits_contrast_is_a_stall_below_a_quarter_turn():
     assert not all(_verdicts(targets, {**GOOD, "max_yaw_rad": 1.7}).values())
 
 
+def test_every_row_bounds_the_position_error_after_the_lift_by_10_mm():
+    for name, targets in ACCEPTANCE.items():
+        verdicts = _verdicts(targets, {**GOOD, "max_position_error_m": 0.011})
+        failed = [target for target, ok in verdicts.items() if not ok]
+        assert any(t.startswith("max_position_error_m <=") for t in failed), name
+    general = ACCEPTANCE["sphere.yaml"]
+    assert all(_verdicts(general, {**GOOD, "max_position_error_m": 0.0099}).values())
+    assert not all(_verdicts(general, {**GOOD, "max_position_error_m": None}).values())
+
+
 def test_table_names_each_failed_target():
     rows = [{"scenario": "cylinder.yaml", "metrics": GOOD,
              "checks": _verdicts(PAPER, GOOD)},

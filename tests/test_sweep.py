@@ -71,6 +71,8 @@ def _rows(out) -> list[dict]:
     ("overrides: {task.durat: 3}", "overrides: task.durat: unknown key"),
     ("heatmap: [mass_error, seed]", "heatmap: 'mass_error' is not a varied parameter"),
     ("target: 1.5", "target: a success rate in [0, 1]"),
+    ("success_position_error: 0", "success_position_error: must be > 0 (m), got 0"),
+    ("success_position_error: 5 mm", "success_position_error: expected a finite number"),
     ("bins: 2.5", "bins: expected a whole number"),
     ("colour: red", "colour: unknown key; a sweep spec takes base, trials"),
 ])
@@ -112,6 +114,7 @@ def test_headline_spec_is_the_campaign():
     assert spec.base.resolve() == CYLINDER.resolve()
     assert (spec.trials, spec.target, spec.success_rotation) == (100, 0.95,
                                                                   pytest.approx(2 * math.pi))
+    assert spec.success_position_error == 0.010  # the default
     p = spec.parameters
     assert (p["mass_error"].kind, p["mass_error"].args) == ("uniform", (-0.5, 0.5))
     assert p["object.friction"].args == (0.6, 1.2) and p["push.force"].args == (0.0, 5.0)
@@ -229,12 +232,18 @@ def _outcome(code=0, metrics=None, timed_out=False, tail=()):
             "log_tail": list(tail)}
 
 
-HELD = {"dropped": False, "rotation_rad": 7.0, "stopped": "completed"}
+HELD = {"dropped": False, "rotation_rad": 7.0, "max_position_error_m": 0.004,
+        "stopped": "completed"}
 
 
 @pytest.mark.parametrize("outcome, expected", [
     (_outcome(0, HELD), ("ok", True, "")),
     (_outcome(0, {**HELD, "rotation_rad": 5.0}), ("ok", False, "rotation 5.00 rad < 6.28 rad")),
+    (_outcome(0, {**HELD, "max_position_error_m": 0.0105}),
+     ("ok", False, "position error 10.5 mm > 10.0 mm")),
+    (_outcome(0, {**HELD, "max_position_error_m": 0.0095}), ("ok", True, "")),
+    (_outcome(0, {**HELD, "max_position_error_m": None}),
+     ("failed", False, "metrics.json has no max_position_error_m")),
     (_outcome(3, {**HELD, "dropped": True, "drop_time_s": 12.345, "drop_reason": "fell"}),
      ("ok", False, "dropped at 12.35 s (fell)")),
     (_outcome(3, {**HELD, "stopped": "error", "error": "RuntimeError at t = 3 s: boom"}),
@@ -250,13 +259,13 @@ HELD = {"dropped": False, "rotation_rad": 7.0, "stopped": "completed"}
     ({"error": "KilledWorker: ..."}, ("failed", False, "worker error: KilledWorker: ...")),
 ])
 def test_classify_says_why_a_trial_failed(outcome, expected):
-    assert classify(outcome, 30.0, 2 * math.pi) == expected
+    assert classify(outcome, 30.0, 2 * math.pi, 0.010) == expected
 
 
 def test_a_run_that_rejects_its_input_is_a_failed_trial(tmp_path):
     outcome = run_trial(str(CYLINDER), ["object.mass=5"], str(tmp_path / "t"), 60.0)
     assert outcome["exit_code"] == 2 and outcome["metrics"] is None
-    status, success, reason = classify(outcome, 60.0, 2 * math.pi)
+    status, success, reason = classify(outcome, 60.0, 2 * math.pi, 0.010)
     assert (status, success) == ("failed", False)
     assert reason.startswith("bad input: ") and "object.mass" in reason
     assert "object.mass" in (tmp_path / "t" / "run.log").read_text()
@@ -285,7 +294,8 @@ def test_smoke_sweep_writes_a_row_a_run_and_a_report_per_trial(smoke, capsys):
         m = json.loads((out / row["run_dir"] / "metrics.json").read_text())
         assert float(row["rotation_rad"]) == pytest.approx(m["rotation_rad"])
         assert row["dropped"] == str(m["dropped"]) and int(row["gait_count"]) == m["gait_count"]
-        assert (row["success"] == "True") == (not m["dropped"] and m["rotation_rad"] >= 0.3)
+        assert (row["success"] == "True") == (not m["dropped"] and m["rotation_rad"] >= 0.3
+                                              and m["max_position_error_m"] <= 0.010)
         assert float(row["mass_error"]) == trials[row["trial"]].values["mass_error"]
         assert m["sim_time_s"] == pytest.approx(2.0)
         assert (out / row["run_dir"] / "run.log").stat().st_size > 0
@@ -294,6 +304,7 @@ def test_smoke_sweep_writes_a_row_a_run_and_a_report_per_trial(smoke, capsys):
     assert code == (0 if rate >= spec.target else 1)
     report = (out / "report.md").read_text()
     assert f"Success rate {100 * rate:.1f} %" in report
+    assert "max position error after the lift <= 10.0 mm" in report
     assert "### mass_error" in report and "### push.force" in report and "trials/0000" in report
     assert (out / "heatmap.png").stat().st_size > 5_000
     assert json.loads((out / "sweep.json").read_text())["trials"] == 3
@@ -374,7 +385,7 @@ def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, c
     out = capsys.readouterr().out
     assert "over the 2 trials" in out
     assert "| success | 2 | 0 |" in out and "| dropped | 0 | 1 |" in out
-    assert "| short of a turn | 0 | 1 |" in out
+    assert "| held, not a success | 0 | 1 |" in out
     assert "B gained 0\nB lost 2: 0000 (dropped at 1.00 s (height)), 0001 (rotation" in out
     assert "p = 0.50" in out
     # The same trial ids with other sampled values are other trials: refused.
