@@ -81,6 +81,8 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     logged = {
         "state": plant.get_state_output_port(),
         "normal_force": tactile.GetOutputPort("normal_force"),
+        # Where each fingertip senses the object: with q, what Q is measured from afterwards.
+        "p_TC": tactile.GetOutputPort("p_TC"),
         "object_pose_desired": desired.GetOutputPort("pose"),
     }
     if hold:

@@ -2,7 +2,10 @@
 
 import numpy as np
 
-from drake_gait.hand import N_JOINTS
+from drake_gait import quality
+from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
+from drake_gait.scenario import ControllerConfig
+from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 DROP_HEIGHT = 0.02
@@ -133,6 +136,64 @@ def gait_count(breaking_finger: np.ndarray) -> int:
     return len(finished_gait_windows(breaking_finger))
 
 
+def measured_quality(log: dict, hand: HandModel, config: ControllerConfig) -> np.ndarray:
+    """[Q_h, Q_o, Q] (N, 3) of eqs. (1)–(3) at every logged sample, recomputed after the run
+    from the logged state alone: the joint angles ``q``, the tactile contact locations ``p_TC``
+    and, for which fingertips touch, ``normal_force`` against the tactile threshold.
+
+    The breaking finger I_b of Q_o is the logged ``breaking_finger`` while one gaits, else §3's
+    choice (``quality.choose_breaking_finger`` with ``config``'s weights and normal gap; the
+    analyzer's ``gait_rest`` memory is not replayed). Where the analyzer's logged ``quality`` is
+    what the controller acted on, this is what the grasp was, sample by sample, so a gait's net
+    change of Q can be read from it (:func:`quality_gains`). ``hand`` is the hand's model
+    (``update`` is called on it); a sample with a non-finite input gives NaN.
+    """
+    q_min, q_max = (limits.reshape(N_FINGERS, N_JOINTS) for limits in (hand.q_min, hand.q_max))
+    rows = []
+    for q, p_TC, f_n, b in zip(np.asarray(log["q"], dtype=float),
+                               np.asarray(log["p_TC"], dtype=float),
+                               np.asarray(log["normal_force"], dtype=float),
+                               np.asarray(log["breaking_finger"])):
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p_TC))
+                and np.all(np.isfinite(f_n))):
+            rows.append((np.nan, np.nan, np.nan))
+            continue
+        hand.update(q)
+        p_W, n_W = contact_points(hand, p_TC, f_n > CONTACT_THRESHOLD)
+        k = int(b) if b >= 0 else quality.choose_breaking_finger(
+            q.reshape(N_FINGERS, N_JOINTS), q_min, q_max, p_W, config.w1, config.w2, n_W=n_W,
+            max_normal_gap=config.max_normal_gap)
+        Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
+        Q_o = quality.object_grasp_quality(np.delete(p_W, k, axis=0), p_W[k])
+        rows.append((Q_h, Q_o, quality.overall_quality(Q_o, Q_h, config.w1, config.w2)))
+    return np.array(rows, dtype=float).reshape(-1, 3)
+
+
+def quality_gains(Q: np.ndarray, breaking_finger: np.ndarray) -> np.ndarray:
+    """Each finished gait's net change of the measured Q (its ``measured_quality`` column 2):
+    Q at the gait's last sample less Q at its first, in order. Both ends have the gaiting finger
+    as I_b, so this is what LP (8)'s planned Q̇ (eq. (7)) promised to raise."""
+    Q = np.asarray(Q, dtype=float)
+    return np.array([Q[end] - Q[start] for start, end, _ in
+                     finished_gait_windows(breaking_finger)], dtype=float)
+
+
+def quality_gain_summary(deltas: np.ndarray) -> dict:
+    """metrics.json's ``measured_quality_gain``: how many finished gaits, how many raised the
+    measured Q (ΔQ > 0), that fraction, the median ΔQ and every gait's ΔQ (None where it could
+    not be measured; the fraction and median are over the gaits that could)."""
+    deltas = np.asarray(deltas, dtype=float)
+    measured = deltas[np.isfinite(deltas)]
+    rose = int(np.sum(measured > 0))
+    return {
+        "gaits": len(deltas),
+        "rose": rose,
+        "fraction_rose": rose / len(measured) if len(measured) else None,
+        "median_delta": float(np.median(measured)) if len(measured) else None,
+        "deltas": deltas.tolist(),
+    }
+
+
 LIMIT_TOL = np.radians(3.0)
 """A joint this close to a limit (rad) is at it, for longest_limit_hold."""
 
@@ -219,6 +280,8 @@ def compute_metrics(log: dict, lift_duration: float, pedestal_clearance, wall_ti
         "max_yaw_rad": None,
         "gait_count": gait_count(log["breaking_finger"]),
         "gait_quality_rate_positive": None,
+        "measured_quality_gain": quality_gain_summary(
+            quality_gains(log["quality_measured"][:, 2], log["breaking_finger"])),
         "sim_time_s": float(t[-1] - t[0]) if len(t) else 0.0,
         "wall_time_s": wall_time_s,
         "realtime_factor": None,

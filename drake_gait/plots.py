@@ -1,7 +1,8 @@
 """The paper's figures for one run, drawn from its log (DESIGN §4).
 
 pose_error.png — Fig. 7: position and orientation error against time, gait windows shaded;
-quality.png — Fig. 8: the LP's optimal Q̇ and the qualities Q_h, Q_o, Q;
+quality.png — Fig. 8: the LP's optimal Q̇, the analyzer's Q beside the Q measured from the
+logged state afterwards (metrics.measured_quality) with each gait's two ends, and Q_h, Q_o;
 contact.png — the fingertips' normal forces and the joints' travel within their limits;
 grasp.png — where the fingertips hold the object: how far round from the hand's home, how high.
 """
@@ -16,6 +17,7 @@ import numpy as np  # noqa: E402
 
 from drake_gait.metrics import (  # noqa: E402
     fingertip_placement,
+    finished_gait_windows,
     gait_windows,
     orientation_error,
     unwrapped_yaw,
@@ -47,16 +49,25 @@ def plot_run(log: dict, out: Path, hand) -> list[Path]:
     paths.append(_finish(fig, axes, t, b, "Object pose errors (paper Fig. 7); shaded: a finger "
                          "is gaiting", out / "pose_error.png"))
 
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     axes[0].plot(t, log["quality_rate"], ".", ms=2, color="tab:purple")
     axes[0].axhline(0.0, color="k", lw=0.8)
     axes[0].set_ylabel("optimal Q̇ of LP (8)")
-    for i, name in enumerate(["Q_h", "Q_o", "Q"]):
-        axes[1].plot(t, log["quality"][:, i], label=name)
-    axes[1].set_ylabel("quality")
-    axes[1].legend(loc="lower right")
-    paths.append(_finish(fig, axes, t, b, "Grasp quality and its optimised rate (paper Fig. 8)",
-                         out / "quality.png"))
+    # Q on an axis of its own: beside Q_h its change over a gait (~1e-4) would not show.
+    axes[1].plot(t, log["quality"][:, 2], color="tab:green", label="Q (analyzer)")
+    if "quality_measured" in log:  # a log written before it was measured has none
+        Q = log["quality_measured"][:, 2]
+        axes[1].plot(t, Q, "k--", lw=0.8, label="Q measured from the log")
+        ends = np.array([(start, end) for start, end, _ in finished_gait_windows(b)], int)
+        axes[1].plot(t[ends].T, Q[ends].T, "o-", color="k", ms=3, lw=1.5)  # each gait's ΔQ
+    axes[1].set_ylabel("Q (3)")
+    axes[1].legend(loc="upper right")
+    for i, name in enumerate(["Q_h", "Q_o"]):
+        axes[2].plot(t, log["quality"][:, i], label=name)
+    axes[2].set_ylabel("Q_h (1), Q_o (2)")
+    axes[2].legend(loc="lower right")
+    paths.append(_finish(fig, axes, t, b, "LP (8)'s planned Q̇ and the grasp quality (paper "
+                         "Fig. 8); dots: the measured Q at each gait's ends", out / "quality.png"))
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for k in range(4):

@@ -40,11 +40,21 @@ def paper_table(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, st
         ("first gait starts", "around 2 s", _fmt(first_gait, " s", digits=1)),
         ("LP's optimal Q̇ during gaits", "positive (Fig. 8)",
          _fmt(metrics.get("gait_quality_rate_positive"), " % of gait samples > 0", 100, 0)),
+        ("measured Q over each relocation (end − start)", "rises (Fig. 8)",
+         _gain(metrics.get("measured_quality_gain"))),
         ("controller time per step", "< 1 ms average", _fmt(tick, " ms median")),
         *_slide_rows(metrics, log, hand),
         *_placement_rows(metrics, log, hand),
         _limit_row(log, hand),
     ]
+
+
+def _gain(gain: dict | None) -> str:
+    """metrics.json's measured_quality_gain in words ("—" for a run written before it)."""
+    if not gain or not gain["gaits"]:
+        return "—"
+    return (f"rose in {gain['rose']} of {gain['gaits']} "
+            f"(median ΔQ {_fmt(gain['median_delta'], digits=6)})")
 
 
 def _placement_rows(metrics: dict, log: dict, hand: HandModel) -> list[tuple[str, str, str]]:

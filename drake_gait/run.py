@@ -34,6 +34,7 @@ from drake_gait.metrics import (
     compute_metrics,
     drop_time,
     json_safe,
+    measured_quality,
 )
 from drake_gait.plots import plot_run
 from drake_gait.scenario import Scenario
@@ -236,6 +237,8 @@ def _finish(scenario, out, handles, root, monitor, meshcat, wall_start, stopped,
             recording_error) -> tuple[dict, int]:
     log = collect_log(handles, root)
     wall = time.perf_counter() - wall_start
+    # After the wall time: measuring Q afterwards (~0.4 ms a sample) is not the simulation's.
+    log["quality_measured"] = measured_quality(log, HandModel(), scenario.controller)
     counts = {name: int(system.GetOutputPort(port).Eval(system.GetMyContextFromRoot(root))[0])
               for name, (system, port) in handles.counters.items()}
     metrics = compute_metrics(
@@ -341,7 +344,8 @@ def _crossed(t: float, every: float) -> bool:
 
 
 def collect_log(handles: Handles, root) -> dict:
-    """The log.npz arrays of DESIGN §4, from the loggers."""
+    """The log.npz arrays of DESIGN §4, from the loggers (and ``p_TC`` (N, 12), the tactile
+    contact locations; the run adds ``quality_measured`` computed from them)."""
     plant, world = handles.world.plant, handles.world
     state = handles.loggers["state"].FindLog(root)
     t = state.sample_times()
@@ -366,6 +370,7 @@ def collect_log(handles: Handles, root) -> dict:
         "v": x[:, hand_v],
         "tau": logged("tau", 12),
         "normal_force": logged("normal_force", 4),
+        "p_TC": logged("p_TC", 12),
         "breaking_finger": logged("breaking_finger", 1, -1)[:, 0].astype(int),
         "quality": logged("quality", 3),
         "quality_rate": logged("quality_rate", 1)[:, 0],

@@ -119,6 +119,17 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     assert slide < -np.radians(10.0)
 
 
+def test_the_quality_measured_from_the_log_is_what_the_analyzer_saw(gait_run):
+    """Q recomputed from the logged q and tactile readings matches the analyzer's own Q, which
+    it computed from the same encoders and sensors a tick earlier, on nearly every sample (a
+    gaiting fingertip grazing the tactile threshold between the two may flip its contact)."""
+    log = gait_run
+    measured, logged = log["quality_measured"][:, 2], log["quality"][:, 2]
+    seen = np.isfinite(logged)
+    assert np.isfinite(measured).all()
+    assert np.mean(np.abs(measured - logged)[seen] < 1e-5) > 0.95
+
+
 def test_the_finger_rejoins_the_grasp_after_its_gait(gait_run):
     """After the gait ends all four hold again: the relocated finger takes load within 0.1 s,
     and the object was never dropped."""

@@ -352,12 +352,14 @@ def test_the_earliest_rule_names_the_drop():
 def test_metrics_of_a_run_stopped_at_its_first_sample_are_valid_json():
     t, pose, desired, force = _log(n=1)
     log = {"t": t, "object_pose": pose, "object_pose_desired": desired, "normal_force": force,
-           "breaking_finger": np.array([-1]), "quality_rate": np.array([np.nan])}
+           "breaking_finger": np.array([-1]), "quality_rate": np.array([np.nan]),
+           "quality_measured": np.full((1, 3), np.nan)}
     m = compute_metrics(log, 1.0, _clearance, 0.5, None, 0)
     assert m["sim_time_s"] == 0.0 and m["dropped"] is False
     empty = {k: v[:0] for k, v in log.items()}
     m = compute_metrics(empty, 1.0, _clearance, 0.0, None, 0)
     assert m["lift_m"] is None and m["realtime_factor"] is None
+    assert m["measured_quality_gain"]["gaits"] == 0
     text = json.dumps(json_safe({"a": np.float64("nan"), "b": [np.inf, 1.0], "c": np.int64(3)}),
                       allow_nan=False)
     assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": 3}

@@ -15,10 +15,10 @@ METRIC_KEYS = {"dropped", "rotation_rad", "lift_m", "max_position_error_m",
                "max_orientation_error_rad", "gait_count", "sim_time_s", "wall_time_s",
                "realtime_factor", "controller_tick_ms", "solver_failures",
                # beyond DESIGN §4: why and when the run stopped, and each fault with its time
-               "drop_time_s", "stopped", "lp_failures", "qp_failures", "analyzer_faults",
-               "faults"}
+               "drop_time_s", "drop_reason", "stopped", "lp_failures", "qp_failures",
+               "analyzer_faults", "faults", "measured_quality_gain"}
 LOG_SHAPES = {"object_pose": 7, "object_pose_desired": 7, "q": 12, "v": 12, "tau": 12,
-              "normal_force": 4, "quality": 3}
+              "normal_force": 4, "quality": 3, "p_TC": 12, "quality_measured": 3}
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +91,8 @@ def test_gait_metrics_come_from_the_logged_quality_rate():
            "normal_force": np.ones((n, 4)),
            "breaking_finger": np.array([-1, 2, 2, 2, 2, -1, 0, 0, -1, -1]),
            "quality_rate": np.array([np.nan, 1e-3, 2e-3, -1e-4, 1e-3, np.nan, 1e-3, 0.0,
-                                     np.nan, np.nan])}
+                                     np.nan, np.nan]),
+           "quality_measured": np.zeros((n, 3))}
     m = compute_metrics(log, 0.0, lambda poses: poses[:, 2] + 0.05, 1.0, None, 0)
     assert m["gait_count"] == 2
     assert m["gait_quality_rate_positive"] == pytest.approx(4 / 6)
@@ -186,8 +187,11 @@ def test_report_tables_the_relocation_slides_against_the_pace(hand):
     log = {"t": t, "object_pose": pose, "breaking_finger": b, "q": np.tile(BENCH_POSTURE, (20, 1))}
     metrics = {"max_position_error_m": 0.0, "max_orientation_error_rad": 0.0, "dropped": False,
                "drop_time_s": None, "rotation_rad": psi[-1], "gait_count": 2,
-               "gait_quality_rate_positive": 1.0}
+               "gait_quality_rate_positive": 1.0,
+               "measured_quality_gain": {"gaits": 2, "rose": 1, "median_delta": -2.5e-5}}
     rows = {name: value for name, _, value in paper_table(metrics, log, hand)}
+    assert rows["measured Q over each relocation (end − start)"] == \
+        "rose in 1 of 2 (median ΔQ -0.000025)"
     assert rows["mean relocation slide, object frame"] == f"{np.degrees(0.2):.0f}° back"
     assert rows["slide that keeps the grasp in place"] == f"{np.degrees(4 * 0.95 / 2):.0f}° back"
 
@@ -238,17 +242,22 @@ def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_
 
 def test_report_of_a_run_whose_scenario_no_longer_loads_still_reports(short_run, tmp_path,
                                                                       capsys):
-    """A run written by another version (a key this one does not know): the log still gives
-    the figures and the table, and the warning names the key."""
+    """A run written by another version (a key this one does not know, a log from before the
+    tactile contacts and the measured quality were logged): the log still gives the figures
+    and the table, and the warning names the key."""
     import shutil
 
     out = tmp_path / "run"
     shutil.copytree(short_run[0], out)
+    log = dict(np.load(out / "log.npz"))
+    del log["p_TC"], log["quality_measured"]
+    np.savez_compressed(out / "log.npz", **log)
     text = (out / "scenario.yaml").read_text()
     (out / "scenario.yaml").write_text(text.replace("controller:\n", "controller:\n  retired: 1\n"))
     assert main(["report", str(out)]) == 0
     assert "controller.retired: unknown key" in capsys.readouterr().err
     assert (out / "report.md").stat().st_size > 0
+    assert (out / "quality.png").stat().st_size > 10_000
 
 
 def test_report_of_a_directory_without_a_run_is_bad_input(tmp_path, capsys):
