@@ -477,19 +477,26 @@ def test_nan_controller_inputs_are_survived_counted_and_timed(monkeypatch, tmp_p
 
 # --- early stops: drop, exception, signals ----------------------------------------------------
 
+def _dropped_early(capsys, out, code, reason, recording):
+    """Checks a run that was dropped by the rule ``reason``: exit 3, every output written, the
+    run stopped within a progress chunk of the drop and its log ends there too; returns its
+    metrics and log."""
+    assert code == 3
+    assert "DROPPED" in capsys.readouterr().out
+    metrics, log = assert_outputs(out, recording=recording)
+    assert metrics["dropped"] is True and metrics["stopped"] == "dropped"
+    assert metrics["drop_reason"] == reason
+    assert metrics["sim_time_s"] <= metrics["drop_time_s"] + run_module.CHUNK + 1e-9
+    assert log["t"][-1] == pytest.approx(metrics["sim_time_s"])
+    return metrics, log
+
+
 def test_a_hard_push_down_is_a_drop_that_exits_3_with_every_output(tmp_path, capsys):
     out = tmp_path / "out"
     code = cli(["run", CYLINDER, "--out", out, "--set", "task.duration=1.5",
                 "--set", "disturbance=[{start: 0.3, end: 2.0, force: [30, 0, -30]}]"])
-    assert code == 3
-    assert "DROPPED" in capsys.readouterr().out
-    metrics, log = assert_outputs(out, recording=True)
-    assert metrics["dropped"] is True and metrics["stopped"] == "dropped"
-    assert metrics["drop_reason"] == "fell"
+    metrics, log = _dropped_early(capsys, out, code, "fell", recording=True)
     assert 0.3 < metrics["drop_time_s"] < 1.0
-    # Stopped early: within a progress chunk of the drop, and the log ends there too.
-    assert metrics["sim_time_s"] <= metrics["drop_time_s"] + run_module.CHUNK + 1e-9
-    assert log["t"][-1] == pytest.approx(metrics["sim_time_s"])
     z, z_desired = log["object_pose"][:, 2], log["object_pose_desired"][:, 2]
     assert np.min(z - z_desired) < -DROP_HEIGHT
 
@@ -503,14 +510,8 @@ def test_an_object_pressed_onto_the_pedestal_is_a_drop_that_exits_3(tmp_path, ca
     out = tmp_path / "out"
     code = cli(["run", CYLINDER, "--out", out, "--no-recording", "--set", "task.duration=4.5",
                 "--set", "disturbance=[{start: 1.5, end: 3.5, force: [0, 0, -30]}]"])
-    assert code == 3
-    assert "DROPPED" in capsys.readouterr().out
-    metrics, log = assert_outputs(out, recording=False)
-    assert metrics["dropped"] is True and metrics["stopped"] == "dropped"
-    assert metrics["drop_reason"] == "on_pedestal"
+    metrics, log = _dropped_early(capsys, out, code, "on_pedestal", recording=False)
     assert 1.5 + DROP_PEDESTAL_TIME <= metrics["drop_time_s"] < 1.5 + DROP_PEDESTAL_TIME + 0.2
-    assert metrics["sim_time_s"] <= metrics["drop_time_s"] + run_module.CHUNK + 1e-9
-    assert log["t"][-1] == pytest.approx(metrics["sim_time_s"])
     landed = log["t"] >= metrics["drop_time_s"] - DROP_PEDESTAL_TIME
     # Back at its initial height z = 0: within 1 mm above it, pressed < 1 mm into the pedestal.
     assert np.abs(log["object_pose"][landed, 2]).max() < 1.5e-3
