@@ -57,6 +57,7 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {
     "robust_light.yaml": ROBUST,
     "robust_heavy50.yaml": ROBUST,
     "robust_light50.yaml": ROBUST,
+    "robust_sensing.yaml": ROBUST,
     "sphere.yaml": GENERAL,
     "capsule.yaml": GENERAL,
     "ellipsoid_wide.yaml": GENERAL,
