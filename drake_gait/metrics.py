@@ -141,19 +141,23 @@ def measured_quality(log: dict, hand: HandModel, config: ControllerConfig) -> np
     from the logged state alone: the joint angles ``q``, the tactile contact locations ``p_TC``
     and, for which fingertips touch, ``normal_force`` against the tactile threshold.
 
-    The breaking finger I_b of Q_o is the logged ``breaking_finger`` while one gaits, else §3's
-    choice (``quality.choose_breaking_finger`` with ``config``'s weights and normal gap; the
-    analyzer's ``gait_rest`` memory is not replayed). Where the analyzer's logged ``quality`` is
-    what the controller acted on, this is what the grasp was, sample by sample, so a gait's net
-    change of Q can be read from it (:func:`quality_gains`). ``hand`` is the hand's model
+    The breaking finger I_b of Q_o is the logged ``breaking_finger`` while one gaits and at the
+    sample just before its gait (when all four still hold: :func:`quality_gains` measures each
+    gait from there), else §3's choice (``quality.choose_breaking_finger`` with ``config``'s
+    weights and normal gap; the analyzer's ``gait_rest`` memory is not replayed). Where the
+    analyzer's logged ``quality`` is what the controller acted on, this is what the grasp was,
+    sample by sample, so a gait's net change of Q can be read from it. ``hand`` is the hand's model
     (``update`` is called on it); a sample with a non-finite input gives NaN.
     """
     q_min, q_max = (limits.reshape(N_FINGERS, N_JOINTS) for limits in (hand.q_min, hand.q_max))
     rows = []
+    breaking = np.asarray(log["breaking_finger"]).copy()
+    for start, _, k in gait_windows(breaking):
+        if start > 0:
+            breaking[start - 1] = k
     for q, p_TC, f_n, b in zip(np.asarray(log["q"], dtype=float),
                                np.asarray(log["p_TC"], dtype=float),
-                               np.asarray(log["normal_force"], dtype=float),
-                               np.asarray(log["breaking_finger"])):
+                               np.asarray(log["normal_force"], dtype=float), breaking):
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p_TC))
                 and np.all(np.isfinite(f_n))):
             rows.append((np.nan, np.nan, np.nan))
@@ -171,10 +175,13 @@ def measured_quality(log: dict, hand: HandModel, config: ControllerConfig) -> np
 
 def quality_gains(Q: np.ndarray, breaking_finger: np.ndarray) -> np.ndarray:
     """Each finished gait's net change of the measured Q (its ``measured_quality`` column 2):
-    Q at the gait's last sample less Q at its first, in order. Both ends have the gaiting finger
-    as I_b, so this is what LP (8)'s planned Q̇ (eq. (7)) promised to raise."""
+    Q at the gait's last sample less Q at the sample before its first, the last with all four
+    fingertips holding (at the first the breaking finger's force has just fallen below the
+    tactile threshold, and its contact point jumps to its sphere's centre). Both ends have the
+    gaiting finger as I_b, so this is what LP (8)'s planned Q̇ (eq. (7)) promised to raise, net
+    of what the holding fingers lost meanwhile as they turned the object."""
     Q = np.asarray(Q, dtype=float)
-    return np.array([Q[end] - Q[start] for start, end, _ in
+    return np.array([Q[end] - Q[max(start - 1, 0)] for start, end, _ in
                      finished_gait_windows(breaking_finger)], dtype=float)
 
 

@@ -70,11 +70,13 @@ def test_measured_quality_is_the_analyzers_on_the_same_state(hand, p_TC):
 
 
 def test_each_finished_gaits_net_quality_change_is_reported():
-    """Finger 2 gaits over samples 1-3 (Q 1.0 → 1.5), finger 0 over 6-7 (2.0 → 1.8), finger 1
-    over 9-10 with a NaN at its end, finger 3 from 12 to the log's end (not finished): three
-    gaits, one rose of the two measured, median ΔQ 0.15; metrics.json keeps each gait's ΔQ."""
-    b = np.array([-1, 2, 2, 2, -1, -1, 0, 0, -1, 1, 1, -1, 3, 3])
-    Q = np.array([9.0, 1.0, 0.2, 1.5, 9.0, 9.0, 2.0, 1.8, 9.0, 1.0, np.nan, 9.0, 1.0, 5.0])
+    """Finger 2 gaits over samples 1-3 (Q 1.0 before it → 1.5), finger 0 over 6-7 (2.0 → 1.8),
+    finger 1 over 9-10 with a NaN at its end, finger 3 from 12 to the log's end (not finished):
+    three gaits, one rose of the two measured, median ΔQ 0.15; metrics.json keeps each gait's
+    ΔQ. Each is measured from the sample before the gait's first (the first's Q, 9.0, is what a
+    fingertip whose force just fell below the threshold gives)."""
+    b = np.array([-1, 2, 2, 2, -1, 0, 0, 0, -1, 1, 1, -1, 3, 3])
+    Q = np.array([1.0, 9.0, 0.2, 1.5, 2.0, 9.0, 0.0, 1.8, 1.0, 9.0, np.nan, 9.0, 1.0, 5.0])
     np.testing.assert_allclose(quality_gains(Q, b), [0.5, -0.2, np.nan])
     n = len(b)
     pose = np.tile([0.0, 0.0, 0.011, 1.0, 0.0, 0.0, 0.0], (n, 1))
@@ -87,3 +89,18 @@ def test_each_finished_gaits_net_quality_change_is_reported():
                     "median_delta": pytest.approx(0.15), "deltas": [pytest.approx(0.5),
                                                                     pytest.approx(-0.2), None]}
     assert m["gait_quality_rate_positive"] == 1.0  # the LP's planned Q̇, beside it, unchanged
+
+
+def test_the_sample_before_a_gait_is_measured_with_the_finger_about_to_break(hand, p_TC):
+    config = ControllerConfig()
+    force = np.full(4, 1.5)
+    q = BENCH_POSTURE.copy()
+    q[3 * 1 + 1] += 0.3  # finger 1 swung aside: the four contacts are no longer alike
+    sample = _one_sample(q, p_TC, force, -1)
+    held = measured_quality(sample, hand, config)[0]
+    k = 3
+    as_k = measured_quality(_one_sample(q, p_TC, force, k), hand, config)[0]
+    assert not np.allclose(held, as_k)  # §3's choice is another finger here
+    two = {name: np.concatenate([value, value]) for name, value in sample.items()}
+    two["breaking_finger"] = np.array([-1, k])
+    np.testing.assert_allclose(measured_quality(two, hand, config), [as_k, as_k])
