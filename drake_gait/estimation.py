@@ -82,21 +82,45 @@ def grasp_twist(J: np.ndarray, qdot: np.ndarray, p_WC: np.ndarray, p_WO, holding
     fewer than three or on one line.
 
     J (4, 3, 3): each fingertip's Jacobian at its contact point; qdot (4, 3); p_WC (4, 3);
-    holding: four bools.
+    holding: four bools. The least squares splits about the contacts' centroid c: with
+    dᵢ = p_WCᵢ − c and uᵢ = vᵢ − v̄ (v̄ the mean contact velocity), ω solves the 3 × 3
+    ``Σ (|dᵢ|² I − dᵢ dᵢᵀ) ω = Σ dᵢ × uᵢ`` and ``v_WO = v̄ + ω × (p_WO − c)``; in floats.
     """
     rows = [k for k in range(len(holding)) if holding[k]]
     if len(rows) < 3:
         return np.zeros(6)
-    v_C = np.einsum("kij,kj->ki", J[rows], qdot[rows])
-    r = p_WC[rows] - np.asarray(p_WO, dtype=float)
-    A = np.zeros((3 * len(rows), 6))
-    A[:, :3] = np.tile(np.eye(3), (len(rows), 1))
-    for i, (rx, ry, rz) in enumerate(r.tolist()):  # −[r]× ω = ω × r
-        A[3 * i:3 * i + 3, 3:] = ((0.0, rz, -ry), (-rz, 0.0, rx), (ry, -rx, 0.0))
-    x, _, rank, s = np.linalg.lstsq(A, v_C.reshape(-1), rcond=None)
-    if rank < 6 or s[-1] < 1e-3 * s[0]:
+    J, qdot, p_WC = J.tolist(), qdot.tolist(), p_WC.tolist()
+    v = [[a * q0 + b * q1 + c * q2 for a, b, c in J[k]] for k, (q0, q1, q2) in
+         ((k, qdot[k]) for k in rows)]
+    p = [p_WC[k] for k in rows]
+    n = len(rows)
+    c = [sum(x[i] for x in p) / n for i in range(3)]
+    v_mean = [sum(x[i] for x in v) / n for i in range(3)]
+    M = [[0.0] * 3 for _ in range(3)]
+    b = [0.0, 0.0, 0.0]
+    for p_k, v_k in zip(p, v):
+        dx, dy, dz = (p_k[i] - c[i] for i in range(3))
+        ux, uy, uz = (v_k[i] - v_mean[i] for i in range(3))
+        d2 = dx * dx + dy * dy + dz * dz
+        for i, di in enumerate((dx, dy, dz)):
+            for j, dj in enumerate((dx, dy, dz)):
+                M[i][j] += (d2 if i == j else 0.0) - di * dj
+        b[0] += dy * uz - dz * uy
+        b[1] += dz * ux - dx * uz
+        b[2] += dx * uy - dy * ux
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M
+    c00, c01, c02 = m11 * m22 - m12 * m21, m02 * m21 - m01 * m22, m01 * m12 - m02 * m11
+    det = m00 * c00 + m10 * c01 + m20 * c02
+    scale = (m00 + m11 + m22) / 3.0
+    if not det > 1e-6 * scale**3:  # collinear contacts: ω about their line is unobservable
         return np.zeros(6)
-    return x
+    inverse = [[c00, c01, c02],
+               [m12 * m20 - m10 * m22, m00 * m22 - m02 * m20, m02 * m10 - m00 * m12],
+               [m10 * m21 - m11 * m20, m01 * m20 - m00 * m21, m00 * m11 - m01 * m10]]
+    wx, wy, wz = (sum(inverse[i][j] * b[j] for j in range(3)) / det for i in range(3))
+    rx, ry, rz = (float(p_WO[i]) - c[i] for i in range(3))
+    return np.array([v_mean[0] + wy * rz - wz * ry, v_mean[1] + wz * rx - wx * rz,
+                     v_mean[2] + wx * ry - wy * rx, wx, wy, wz])
 
 
 def propagate(p, q, V, dt: float) -> tuple[list, list]:
