@@ -181,8 +181,13 @@ def quality_gains(Q: np.ndarray, breaking_finger: np.ndarray) -> np.ndarray:
     gaiting finger as I_b, so this is what LP (8)'s planned Q̇ (eq. (7)) promised to raise, net
     of what the holding fingers lost meanwhile as they turned the object."""
     Q = np.asarray(Q, dtype=float)
-    return np.array([Q[end] - Q[max(start - 1, 0)] for start, end, _ in
-                     finished_gait_windows(breaking_finger)], dtype=float)
+    return np.array([Q[end] - Q[before] for before, end in gait_ends(breaking_finger)],
+                    dtype=float)
+
+
+def gait_ends(breaking_finger: np.ndarray) -> list[tuple[int, int]]:
+    """(the sample before, the last sample) of each finished gait: where its ΔQ is measured."""
+    return [(max(start - 1, 0), end) for start, end, _ in finished_gait_windows(breaking_finger)]
 
 
 def quality_gain_summary(deltas: np.ndarray) -> dict:

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 from drake_gait.metrics import (  # noqa: E402
     fingertip_placement,
-    finished_gait_windows,
+    gait_ends,
     gait_windows,
     orientation_error,
     unwrapped_yaw,
@@ -58,7 +58,7 @@ def plot_run(log: dict, out: Path, hand) -> list[Path]:
     if "quality_measured" in log:  # a log written before it was measured has none
         Q = log["quality_measured"][:, 2]
         axes[1].plot(t, Q, "k--", lw=0.8, label="Q measured from the log")
-        ends = np.array([(start, end) for start, end, _ in finished_gait_windows(b)], int)
+        ends = np.array(gait_ends(b), int).reshape(-1, 2)
         axes[1].plot(t[ends].T, Q[ends].T, "o-", color="k", ms=3, lw=1.5)  # each gait's ΔQ
     axes[1].set_ylabel("Q (3)")
     axes[1].legend(loc="upper right")
@@ -67,7 +67,8 @@ def plot_run(log: dict, out: Path, hand) -> list[Path]:
     axes[2].set_ylabel("Q_h (1), Q_o (2)")
     axes[2].legend(loc="lower right")
     paths.append(_finish(fig, axes, t, b, "LP (8)'s planned Q̇ and the grasp quality (paper "
-                         "Fig. 8); dots: the measured Q at each gait's ends", out / "quality.png"))
+                         "Fig. 8); dots: the measured Q before and at the end of each gait",
+                         out / "quality.png"))
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for k in range(4):
