@@ -10,6 +10,8 @@ from pathlib import Path
 
 import matplotlib
 
+from drake_gait.estimation import HISTORY
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
@@ -34,15 +36,19 @@ def main(runs: Path) -> None:
     fig, (ax_p, ax_r) = plt.subplots(1, 2, figsize=(9, 3.2))
     ax_p.plot(ms, [1e3 * r["max_position_error_m"] for r in rows], "o-")
     ax_p.axhline(5.0, color="gray", ls="--", lw=0.8)
-    ax_p.set(xlabel="tracker latency (ms)", ylabel="max position error (mm)", ylim=(0, None))
+    ax_p.set(xlabel="tracker latency (ms)", ylabel="max position error (mm)", yscale="log")
     ax_r.plot(ms, [r["max_orientation_error_rad"] for r in rows], "o-")
     ax_r.axhline(0.02, color="gray", ls="--", lw=0.8)
-    ax_r.set(xlabel="tracker latency (ms)", ylabel="max orientation error (rad)", ylim=(0, None))
-    for ax in (ax_p, ax_r):
+    ax_r.set(xlabel="tracker latency (ms)", ylabel="max orientation error (rad)", yscale="log")
+    for ax, key, scale in ((ax_p, "max_position_error_m", 1e3),
+                           (ax_r, "max_orientation_error_rad", 1.0)):
+        ax.axvline(1e3 * HISTORY, color="tab:red", ls=":", lw=0.8)
         for x, r in zip(ms, rows):
             if r["dropped"]:
-                ax.annotate("dropped", (x, ax.get_ylim()[1] * 0.9), ha="center", color="red")
-    fig.suptitle("Paper's cylinder, 60 Hz pose-only tracker, 66 s (dashed: the paper's bounds)")
+                ax.annotate("dropped", (x, scale * r[key]), textcoords="offset points",
+                            xytext=(0, 6), ha="center", color="tab:red")
+    fig.suptitle("Paper's cylinder, 60 Hz pose-only tracker, 66 s (dashed: the paper's bounds; "
+                 "dotted: the estimator's history)", fontsize=9)
     fig.tight_layout()
     fig.savefig(HERE / "latency.png", dpi=110)
 
