@@ -13,12 +13,13 @@ GraspHoldReference (no Python in the loop): the plant-only baseline of the bench
 
 import dataclasses as dc
 
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
+from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource, VectorLogSink
 
 from drake_gait.hand import HandModel
 from drake_gait.scenario import Scenario
@@ -73,19 +74,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.Connect(plant.get_body_poses_output_port(), tactile.GetInputPort("body_poses"))
     push = builder.AddSystem(ObjectDisturbance(plant, world.object_body, scenario.disturbance))
     builder.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
-    tracker = builder.AddSystem(ObjectTracker(plant, world.object_body, s, scenario.seed, timer))
-    builder.Connect(plant.get_body_poses_output_port(), tracker.GetInputPort("body_poses"))
-    # The controller side's own estimate of the object's pose and twist, from the frames and
-    # the grasp; its model of the hand is shared by every controller system.
-    hand = HandModel()
-    estimator = builder.AddSystem(TwistEstimator(
-        hand, scenario.controller.period, scenario.controller.pose_filter_gain, timer))
-    builder.Connect(tracker.GetOutputPort("pose"), estimator.GetInputPort("pose"))
-    builder.Connect(plant.get_state_output_port(world.hand), estimator.GetInputPort("hand_state"))
-    for name in ("in_contact", "p_TC"):
-        builder.Connect(tactile.GetOutputPort(name), estimator.GetInputPort(name))
     desired = builder.AddSystem(DesiredObjectMotion(scenario.task))
-    builder.Connect(estimator.GetOutputPort("X_WO"), desired.GetInputPort("X_WO"))
 
     logged = {
         "state": plant.get_state_output_port(),
@@ -95,10 +84,9 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
         "object_pose_desired": desired.GetOutputPort("pose"),
     }
     if hold:
-        handles = _wire_hold(builder, scenario, world, estimator, logged)
+        handles = _wire_hold(builder, scenario, world, desired, logged)
     else:
-        handles = _wire_paper(builder, scenario, world, hand, tactile, estimator, desired, logged,
-                               timer)
+        handles = _wire_paper(builder, scenario, world, tactile, desired, logged, timer)
 
     loggers = {}
     for name, port in logged.items():
@@ -120,9 +108,19 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     return Handles(builder.Build(), world, tactile, loggers, visualizer, *handles)
 
 
-def _wire_paper(builder, scenario, world, hand, tactile, estimator, desired, logged, timer):
-    """The dual-stage controller of the paper, the torque loop and the actuators."""
+def _wire_paper(builder, scenario, world, tactile, desired, logged, timer):
+    """The camera, the dual-stage controller of the paper with its estimate of the object's
+    motion, the torque loop and the actuators."""
     plant, c = world.plant, scenario.controller
+    tracker = builder.AddSystem(
+        ObjectTracker(plant, world.object_body, scenario.sensors, scenario.seed, timer))
+    builder.Connect(plant.get_body_poses_output_port(), tracker.GetInputPort("body_poses"))
+    hand = HandModel()  # the controller's own model, shared by its systems
+    # The controller side's own estimate of the object's pose and twist, from the frames and
+    # the grasp.
+    estimator = builder.AddSystem(TwistEstimator(hand, c.period, c.pose_filter_gain, timer))
+    builder.Connect(tracker.GetOutputPort("pose"), estimator.GetInputPort("pose"))
+    builder.Connect(estimator.GetOutputPort("X_WO"), desired.GetInputPort("X_WO"))
     analyzer = builder.AddSystem(GraspQualityAnalyzer(hand, c, timer, gaits=c.gaits))
     planner = builder.AddSystem(FingerGaitPlanner(hand, c, timer))
     manipulation = builder.AddSystem(
@@ -135,7 +133,7 @@ def _wire_paper(builder, scenario, world, hand, tactile, estimator, desired, log
         ActuatorModel(12, a.time_constant, h, a.torque_sensor_noise, scenario.seed))
 
     hand_state = plant.get_state_output_port(world.hand)
-    for system in (analyzer, planner, manipulation):
+    for system in (analyzer, planner, manipulation, estimator):
         builder.Connect(hand_state, system.GetInputPort("hand_state"))
         builder.Connect(tactile.GetOutputPort("in_contact"), system.GetInputPort("in_contact"))
         builder.Connect(tactile.GetOutputPort("p_TC"), system.GetInputPort("p_TC"))
@@ -174,10 +172,13 @@ def _wire_paper(builder, scenario, world, hand, tactile, estimator, desired, log
     return timer, counters
 
 
-def _wire_hold(builder, scenario, world, estimator, logged):
+def _wire_hold(builder, scenario, world, desired, logged):
     """The interim grasp-and-hold: implicit PD towards a squeeze posture lifted on the task's
-    profile. Its postures come from the sim side's grasp, so it is a baseline only."""
+    profile. Its postures and the desired motion's start come from the sim side, so it is a
+    baseline only, with no Python in the loop (the benchmark's plant alone)."""
     plant, c = world.plant, scenario.controller
+    start = builder.AddSystem(ConstantValueSource(AbstractValue.Make(world.X_WO0)))
+    builder.Connect(start.get_output_port(), desired.GetInputPort("X_WO"))
     hand = HandModel()
     X_WO1 = RigidTransform([0.0, 0.0, scenario.task.lift]) @ world.X_WO0
     q_rest, q_lifted = (
@@ -185,8 +186,6 @@ def _wire_hold(builder, scenario, world, estimator, logged):
                            world.q0)
         for X in (world.X_WO0, X_WO1)
     )
-    none = builder.AddSystem(ConstantVectorSource([-1.0]))  # no finger is gaiting
-    builder.Connect(none.get_output_port(), estimator.GetInputPort("breaking_finger"))
     hold = builder.AddSystem(GraspHoldReference(q_rest, q_lifted, scenario.task.lift_duration))
     builder.Connect(hold.get_output_port(), plant.get_desired_state_input_port(world.hand))
     zero = builder.AddSystem(ConstantVectorSource([0.0] * plant.num_actuators(world.hand)))
