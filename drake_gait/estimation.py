@@ -41,7 +41,8 @@ HISTORY = 0.1
 
 
 def quaternion_multiply(a, b) -> list:
-    """The Hamilton product a ⊗ b (the rotation b, then a)."""
+    """The Hamilton product a ⊗ b (the rotation b, then a); each a sequence [w, x, y, z] of
+    floats, or of arrays to multiply many at once."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return [aw * bw - ax * bx - ay * by - az * bz,
@@ -77,50 +78,51 @@ def normalised(q) -> list:
     return [c / n for c in q]
 
 
-def grasp_twist(J: np.ndarray, qdot: np.ndarray, p_WC: np.ndarray, p_WO, holding) -> np.ndarray:
-    """[v_WO; ω_WO] (6,) from the fingers that hold (module docstring), or zeros when they are
+def grasp_twist(J: np.ndarray, qdot: np.ndarray, p_WC: np.ndarray, p_WO, holding) -> list:
+    """[v_WO; ω_WO] (6) from the fingers that hold (module docstring), or zeros when they are
     fewer than three or on one line.
 
-    J (4, 3, 3): each fingertip's Jacobian at its contact point; qdot (4, 3); p_WC (4, 3);
+    J (4, 3, 3): each fingertip's Jacobian at its contact point; qdot (12,); p_WC (4, 3);
     holding: four bools. The least squares splits about the contacts' centroid c: with
     dᵢ = p_WCᵢ − c and uᵢ = vᵢ − v̄ (v̄ the mean contact velocity), ω solves the 3 × 3
     ``Σ (|dᵢ|² I − dᵢ dᵢᵀ) ω = Σ dᵢ × uᵢ`` and ``v_WO = v̄ + ω × (p_WO − c)``; in floats.
     """
     rows = [k for k in range(len(holding)) if holding[k]]
     if len(rows) < 3:
-        return np.zeros(6)
-    J, qdot, p_WC = J.tolist(), qdot.tolist(), p_WC.tolist()
-    v = [[a * q0 + b * q1 + c * q2 for a, b, c in J[k]] for k, (q0, q1, q2) in
-         ((k, qdot[k]) for k in rows)]
-    p = [p_WC[k] for k in rows]
+        return [0.0] * 6
+    J, qdot, p_WC = J.tolist(), np.asarray(qdot).reshape(-1).tolist(), p_WC.tolist()
+    v, p = [], []
+    for k in rows:
+        q0, q1, q2 = qdot[3 * k:3 * k + 3]
+        v.append([a * q0 + b * q1 + c * q2 for a, b, c in J[k]])
+        p.append(p_WC[k])
     n = len(rows)
-    c = [sum(x[i] for x in p) / n for i in range(3)]
-    v_mean = [sum(x[i] for x in v) / n for i in range(3)]
-    M = [[0.0] * 3 for _ in range(3)]
-    b = [0.0, 0.0, 0.0]
-    for p_k, v_k in zip(p, v):
-        dx, dy, dz = (p_k[i] - c[i] for i in range(3))
-        ux, uy, uz = (v_k[i] - v_mean[i] for i in range(3))
-        d2 = dx * dx + dy * dy + dz * dz
-        for i, di in enumerate((dx, dy, dz)):
-            for j, dj in enumerate((dx, dy, dz)):
-                M[i][j] += (d2 if i == j else 0.0) - di * dj
-        b[0] += dy * uz - dz * uy
-        b[1] += dz * ux - dx * uz
-        b[2] += dx * uy - dy * ux
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M
-    c00, c01, c02 = m11 * m22 - m12 * m21, m02 * m21 - m01 * m22, m01 * m12 - m02 * m11
-    det = m00 * c00 + m10 * c01 + m20 * c02
-    scale = (m00 + m11 + m22) / 3.0
-    if not det > 1e-6 * scale**3:  # collinear contacts: ω about their line is unobservable
-        return np.zeros(6)
-    inverse = [[c00, c01, c02],
-               [m12 * m20 - m10 * m22, m00 * m22 - m02 * m20, m02 * m10 - m00 * m12],
-               [m10 * m21 - m11 * m20, m01 * m20 - m00 * m21, m00 * m11 - m01 * m10]]
-    wx, wy, wz = (sum(inverse[i][j] * b[j] for j in range(3)) / det for i in range(3))
-    rx, ry, rz = (float(p_WO[i]) - c[i] for i in range(3))
-    return np.array([v_mean[0] + wy * rz - wz * ry, v_mean[1] + wz * rx - wx * rz,
-                     v_mean[2] + wx * ry - wy * rx, wx, wy, wz])
+    cx, cy, cz = (sum(x[i] for x in p) / n for i in range(3))
+    mx, my, mz = (sum(x[i] for x in v) / n for i in range(3))
+    sxx = syy = szz = sxy = sxz = syz = bx = by = bz = 0.0
+    for (px, py, pz), (vx, vy, vz) in zip(p, v):
+        dx, dy, dz, ux, uy, uz = px - cx, py - cy, pz - cz, vx - mx, vy - my, vz - mz
+        sxx += dx * dx
+        syy += dy * dy
+        szz += dz * dz
+        sxy += dx * dy
+        sxz += dx * dz
+        syz += dy * dz
+        bx += dy * uz - dz * uy
+        by += dz * ux - dx * uz
+        bz += dx * uy - dy * ux
+    # M = Σ (|d|² I − d dᵀ), symmetric; ω = M⁻¹ b by its adjugate.
+    m00, m11, m22, m01, m02, m12 = syy + szz, sxx + szz, sxx + syy, -sxy, -sxz, -syz
+    a00, a01, a02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
+    a11, a12, a22 = m00 * m22 - m02 * m02, m02 * m01 - m00 * m12, m00 * m11 - m01 * m01
+    det = m00 * a00 + m01 * a01 + m02 * a02
+    if not det > 1e-6 * ((m00 + m11 + m22) / 3.0) ** 3:  # on one line: ω about it is unknown
+        return [0.0] * 6
+    wx = (a00 * bx + a01 * by + a02 * bz) / det
+    wy = (a01 * bx + a11 * by + a12 * bz) / det
+    wz = (a02 * bx + a12 * by + a22 * bz) / det
+    rx, ry, rz = (float(p_WO[i]) - c for i, c in enumerate((cx, cy, cz)))
+    return [mx + wy * rz - wz * ry, my + wz * rx - wx * rz, mz + wx * ry - wy * rx, wx, wy, wz]
 
 
 def propagate(p, q, V, dt: float) -> tuple[list, list]:
@@ -139,6 +141,6 @@ def frame_residual(frame, p, q) -> tuple[list, list]:
 
 def corrected(poses: np.ndarray, dp, dtheta) -> np.ndarray:
     """Poses (n, 7) [p, q], each moved by dp and turned by exp(dθ) ⊗ q."""
-    turn = quaternion_exp(dtheta)
-    return np.array([[*(np.add(pose[:3], dp)), *normalised(quaternion_multiply(turn, pose[3:]))]
-                     for pose in poses.tolist()])
+    q = np.array(quaternion_multiply(quaternion_exp(dtheta), poses[:, 3:].T)).T
+    return np.hstack([poses[:, :3] + np.asarray(dp, dtype=float),
+                      q / np.linalg.norm(q, axis=1, keepdims=True)])

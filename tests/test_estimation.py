@@ -67,9 +67,9 @@ def test_grasp_twist_recovers_the_rigid_motion_of_the_contacts():
 def test_grasp_twist_is_zero_when_the_contacts_cannot_fix_it():
     V = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.2])
     J, qdot, p_WC, p_WO = _grasp(V)
-    assert not grasp_twist(J, qdot, p_WC, p_WO, [True, True, False, False]).any()
+    assert not any(grasp_twist(J, qdot, p_WC, p_WO, [True, True, False, False]))
     p_WC[:3] = p_WO + np.outer([1.0, 2.0, 3.0], [0.01, 0.0, 0.0])  # three on one line
-    assert not grasp_twist(J, qdot, p_WC, p_WO, [True, True, True, False]).any()
+    assert not any(grasp_twist(J, qdot, p_WC, p_WO, [True, True, True, False]))
 
 
 def test_propagate_moves_at_the_twist():

@@ -26,10 +26,11 @@ from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
 from drake_gait.systems.timing import TickTimer
 
 N_Q = N_FINGERS * N_JOINTS
-_POSE = slice(0, 7)  # the estimate now: [p̂, q̂]
+_POSE = slice(0, 7)  # the estimate for the next tick: [p̂, q̂]
 _STAMP = 7  # capture time of the last frame taken in
 _FILLED = 8
-_HISTORY = 9  # then the estimates of the ticks before, newest first, 7 each
+_HEAD = 9  # the ring's slot of the newest past estimate
+_RING = 10  # then a ring of the estimates of the ticks before, 7 each
 
 
 class TwistEstimator(LeafSystem):
@@ -74,7 +75,7 @@ class TwistEstimator(LeafSystem):
         self._in_contact = self.DeclareVectorInputPort("in_contact", N_FINGERS)
         self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
         self._breaking = self.DeclareVectorInputPort("breaking_finger", 1)
-        self._state = self.DeclareDiscreteState(_HISTORY + 7 * self._n_history)
+        self._state = self.DeclareDiscreteState(_RING + 7 * self._n_history)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self.DeclareAbstractOutputPort(
             "X_WO", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
@@ -94,57 +95,62 @@ class TwistEstimator(LeafSystem):
         x = context.get_discrete_state(self._state).value()
         return (x if x[_FILLED] else self._frame.Eval(context))[:3].tolist()
 
-    def _grasp_twist(self, context) -> np.ndarray:
+    def _grasp_twist(self, context) -> list:
         x = self._hand_state.Eval(context)
         p_TC = self._p_TC.Eval(context)
-        holding = (self._in_contact.Eval(context) > 0.5).tolist()
-        I_b = round(float(self._breaking.Eval(context)[0]))
+        holding = [c > 0.5 for c in self._in_contact.Eval(context).tolist()]
+        I_b = round(self._breaking.Eval(context)[0])
         if 0 <= I_b < N_FINGERS:
             holding[I_b] = False
-        if not (np.isfinite(x).all() and np.isfinite(p_TC).all()):
-            return np.zeros(6)
+        if sum(holding) < 3 or not all(map(math.isfinite, x.tolist() + p_TC.tolist())):
+            return [0.0] * 6
         hand = self._hand
         hand.update(x[:N_Q])
         p_WC, _ = hand.surface_points(p_TC)
         J = hand.contact_jacobians(p_TC)
-        return grasp_twist(J, x[N_Q:].reshape(N_FINGERS, N_JOINTS), p_WC, self._p_WO(context),
-                           holding)
+        return grasp_twist(J, x[N_Q:], p_WC, self._p_WO(context), holding)
 
     def _calc_velocity(self, context, output):
-        V = self._twist.Eval(context)
-        output.set_value(SpatialVelocity(w=V[3:], v=V[:3]))
+        vx, vy, vz, wx, wy, wz = self._twist.Eval(context)
+        output.set_value(SpatialVelocity(w=[wx, wy, wz], v=[vx, vy, vz]))
 
     def _calc_pose(self, context, output):
         x = context.get_discrete_state(self._state).value()
-        pose = x if x[_FILLED] else self._frame.Eval(context)
+        pose = (x if x[_FILLED] else self._frame.Eval(context))[:7]
         output.set_value(RigidTransform(RotationMatrix(Quaternion(pose[3:7])), pose[:3]))
 
     def _update(self, context, discrete_state):
         with self._measure(context):
-            discrete_state.get_mutable_vector(self._state).SetFromVector(self._next(context))
+            # Drake hands the update the current state: only what changes is written.
+            self._advance(context, discrete_state.get_mutable_vector(self._state)
+                          .get_mutable_value())
         return EventStatus.Succeeded()
 
-    def _next(self, context) -> np.ndarray:
-        x = context.get_discrete_state(self._state).value()
+    def _advance(self, context, x: np.ndarray) -> None:
         frame = self._frame.Eval(context)
-        new = x.copy()
+        n = self._n_history
         if not x[_FILLED]:  # the first frame starts the estimate and its history
-            x = new
             x[_POSE] = frame[:7]
             x[_STAMP] = frame[7]
             x[_FILLED] = 1.0
-            x[_HISTORY:] = np.tile(frame[:7], self._n_history)
-        # [the estimate for now; the history]: entry j is the estimate of j periods ago.
-        poses = np.concatenate([x[:7], x[_HISTORY:]]).reshape(-1, 7)
+            x[_RING:] = np.tile(frame[:7], n)
+        head = int(x[_HEAD])
         if frame[7] > x[_STAMP] + 1e-9 and np.isfinite(frame).all():
+            # [the estimate for now; the ring from the newest]: entry j is of j periods ago.
+            ring = x[_RING:].reshape(n, 7)
+            order = [(head - j) % n for j in range(n)]
+            poses = np.vstack([x[_POSE], ring[order]])
             age = round((context.get_time() - frame[7]) / self._period)
-            j = min(max(age, 0), len(poses) - 1)
+            j = min(max(age, 0), n)
             r_p, r_theta = frame_residual(frame.tolist(), poses[j, :3], poses[j, 3:])
             a = self._alpha
             poses = corrected(poses, [a * r for r in r_p], [a * r for r in r_theta])
-            new[_STAMP] = frame[7]
-        p, q = propagate(poses[0, :3].tolist(), poses[0, 3:].tolist(),
-                         self._twist.Eval(context).tolist(), self._period)
-        new[_POSE] = p + q
-        new[_HISTORY:] = poses[:-1].reshape(-1)
-        return new
+            x[_POSE] = poses[0]
+            ring[order] = poses[1:]
+            x[_STAMP] = frame[7]
+        pose = x[_POSE].tolist()
+        head = (head + 1) % n
+        x[_RING + 7 * head:_RING + 7 * head + 7] = pose
+        x[_HEAD] = head
+        p, q = propagate(pose[:3], pose[3:], self._twist.Eval(context), self._period)
+        x[_POSE] = p + q
