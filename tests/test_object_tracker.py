@@ -130,7 +130,6 @@ def test_a_frame_is_reported_from_its_capture_plus_the_latency(plant_and_body, r
     source = builder.AddSystem(_MovingObject(plant.num_bodies(), int(body.index())))
     sensors = SensorConfig(tracker_rate=rate, tracker_latency=latency)
     dut = builder.AddSystem(ObjectTracker(plant, body, sensors))
-    assert dut.frames_held == int(np.ceil(latency * rate - 1e-9)) + 1
     builder.Connect(source.GetOutputPort("body_poses"), dut.GetInputPort("body_poses"))
     simulator = Simulator(builder.Build())
     context = dut.GetMyContextFromRoot(simulator.get_context())

@@ -96,11 +96,6 @@ class ObjectTracker(LeafSystem):
             prerequisites_of_calc={self.time_ticket(), self.xd_ticket(),
                                    self.all_input_ports_ticket()})
 
-    @property
-    def frames_held(self) -> int:
-        """How many frames the state holds: ``ceil(latency · rate) + 1``."""
-        return self._n_frames
-
     def _measured_frame(self, context) -> np.ndarray:
         X_WO = self._poses.Eval(context)[self._body]
         if self._sigma_p > 0 or self._sigma_angle > 0:
