@@ -197,15 +197,21 @@ def solve_fingertip_ik(hand: HandModel, p_WT_target: np.ndarray, q_start: np.nda
         f"object.size: the hand cannot reach this object (fingertip error {worst:.4f} m)")
 
 
-def _hand_geometries(plant: MultibodyPlant, scene_graph: SceneGraph, hand: ModelInstanceIndex
-                     ) -> tuple[list[GeometryId], list[GeometryId]]:
-    """The four fingertip spheres' collision geometries (finger order) and the hand's others."""
+def solid_hand(plant: MultibodyPlant, scene_graph: SceneGraph, hand: ModelInstanceIndex
+               ) -> list[GeometryId]:
+    """Makes the finalized ``plant``'s hand solid to everything else but not to itself (except
+    fingertip with fingertip: neighbouring links overlap at their joints by design), and
+    returns the four fingertip spheres' collision geometries in finger order."""
     inspector = scene_graph.model_inspector()
     ids = [g for b in plant.GetBodyIndices(hand)
            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
     by_name = {inspector.GetName(g).split("::")[-1]: g for g in ids}
     tips = [by_name[f"finger{k}_tip_collision"] for k in range(N_FINGERS)]
-    return tips, [g for g in ids if g not in tips]
+    links = [g for g in ids if g not in tips]
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(links))
+        .ExcludeBetween(GeometrySet(links), GeometrySet(tips)))
+    return tips
 
 
 def add_world(builder: DiagramBuilder, scenario: Scenario,
@@ -246,12 +252,7 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
 
     X_WO0 = RigidTransform([0.0, 0.0, 0.0])
     q0 = initial_grasp(obj, X_WO0, HandModel())
-    tips, links = _hand_geometries(plant, scene_graph, hand)
-    # The hand is solid to the object and the pedestal; against itself only the fingertips
-    # touch (neighbouring links overlap at their joints by design).
-    scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(links))
-        .ExcludeBetween(GeometrySet(links), GeometrySet(tips)))
+    tips = solid_hand(plant, scene_graph, hand)
     return World(plant, scene_graph, hand, object_instance, body, tips, q0, X_WO0, obj,
                  X_WP.translation()[2] + h / 2)
 

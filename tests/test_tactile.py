@@ -2,17 +2,19 @@
 
 import numpy as np
 import pytest
+from pydrake.geometry import Sphere
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_gait.hand import FINGERTIP_RADIUS, HandModel
+from drake_gait.hand import FINGERTIP_RADIUS, HandModel, add_hand
 from drake_gait.scenario import load_scenario
 from drake_gait.systems import tactile
 from drake_gait.systems.tactile import TactileSensorArray, contact_in_world
-from drake_gait.world import add_world
+from drake_gait.world import add_world, solid_hand
 
 
 @pytest.fixture(scope="module")
@@ -263,3 +265,37 @@ def test_the_diagram_gives_the_sensors_the_scenario_s_bias_and_seed():
     expected = reference.GetOutputPort("p_TC").Eval(reference_context)
     assert np.all(np.linalg.norm(expected.reshape(4, 3), axis=1) > 0)
     assert expected.tobytes() == wired.tobytes()
+
+
+def test_a_contact_on_a_link_is_not_felt():
+    """A fixed rigid ball pressed into finger 0's distal link (its cylinder, not the fingertip
+    sphere) makes a point contact on the fingertip's body; the tactile sensor must not read it."""
+    hand_model = HandModel()
+    hand_model.update(np.zeros(12))
+    X_WD = hand_model.X_WT(0) @ RigidTransform([0.06, 0.0, 0.0])  # the tip is at -0.06 on D
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=0.001, contact_model="hydroelastic_with_fallback",
+                             discrete_contact_approximation="sap"), builder)
+    hand = add_hand(plant)
+    # Near the link's end, 14 mm off its axis: 2 mm into its 6 mm cylinder, 2.8 mm clear of
+    # the fingertip sphere.
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(X_WD @ [-0.042, 0.0, 0.014]),
+                                    Sphere(0.01), "ball", CoulombFriction(0.5, 0.5))
+    plant.Finalize()
+    tips = solid_hand(plant, scene_graph, hand)
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    simulator.AdvanceTo(0.001)  # a discrete plant reports the contacts of its last step
+    results = plant.get_contact_results_output_port().Eval(plant_context)
+    on_link = [results.point_pair_contact_info(i) for i in range(results.num_point_pair_contacts())]
+    assert [{plant.get_body(info.bodyA_index()).name(), plant.get_body(info.bodyB_index()).name()}
+            for info in on_link] == [{"finger0_distal", "world"}]
+    assert np.linalg.norm(on_link[0].contact_force()) > 1.0
+    dut = TactileSensorArray(plant, tips)
+    dut_context = dut.CreateDefaultContext()
+    dut.GetInputPort("contact_results").FixValue(dut_context, results)
+    dut.GetInputPort("body_poses").FixValue(
+        dut_context, plant.get_body_poses_output_port().Eval(plant_context))
+    assert not dut.GetOutputPort("normal_force").Eval(dut_context).any()
+    assert not dut.GetOutputPort("p_TC").Eval(dut_context).any()  # nor where it touches

@@ -114,7 +114,6 @@ class TactileSensorArray(LeafSystem):
         # Keyed by the ids' integer values: hashing a GeometryId goes through its Python
         # binding (~1 µs a lookup), an int does not.
         self._finger_of_geometry = {g.get_value(): k for k, g in enumerate(fingertip_geometries)}
-        self._finger_of_body = {b: k for k, b in enumerate(self._body_index)}
         self._force_noise = force_noise
         self._position_noise = position_noise
         self._rng = np.random.default_rng(seed)
@@ -188,8 +187,10 @@ class TactileSensorArray(LeafSystem):
                 add(k_N, -1.0, F, p)
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
-            k_A = self._finger_of_body.get(int(info.bodyA_index()))
-            k_B = self._finger_of_body.get(int(info.bodyB_index()))
+            # By geometry, not body: a link's cylinder shares its body with the fingertip.
+            pair = info.point_pair()
+            k_A = fingers.get(pair.id_A.get_value())
+            k_B = fingers.get(pair.id_B.get_value())
             if k_A is None and k_B is None:
                 continue
             F = info.contact_force().tolist()  # on body B
