@@ -124,7 +124,7 @@ def _wire_paper(builder, scenario, world, tactile, desired, logged, timer):
     analyzer = builder.AddSystem(GraspQualityAnalyzer(hand, c, timer, gaits=c.gaits))
     planner = builder.AddSystem(FingerGaitPlanner(hand, c, timer))
     manipulation = builder.AddSystem(
-        ManipulationController(hand, c, scenario.believed_object_mass(), timer))
+        ManipulationController(hand, c, scenario.controller.object_mass, timer))
     mux = builder.AddSystem(TorqueCommandMux(c.period, timer))
     h = plant.time_step()
     pid = builder.AddSystem(TorquePid(12, c.torque_kp, c.torque_ki, c.torque_kd, h))

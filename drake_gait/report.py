@@ -125,9 +125,9 @@ def report(run_dir: Path) -> list[Path]:
         except ScenarioError as e:  # e.g. written by another version: the log still reports
             sys.stderr.write(f"drake-gait: {e}; the disturbance figure is left out\n")
     if scenario is not None and (scenario.disturbance or
-                                 scenario.believed_object_mass() != scenario.object.mass):
+                                 scenario.controller.object_mass != scenario.object.mass):
         written.append(plot_disturbance(log, scenario.disturbance, scenario.object.mass,
-                                        scenario.believed_object_mass(),
+                                        scenario.controller.object_mass,
                                         run_dir / "disturbance.png"))
     lines = [f"# drake-gait run: {run_dir}", "",
              "| quantity | paper (§6.3) | this run |", "|---|---|---|"]

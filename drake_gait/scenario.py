@@ -109,8 +109,9 @@ class ControllerConfig:
     """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
     the joint torque loop runs at the plant's step."""
     pose_filter_gain: float = 0.5
-    """α of the TwistEstimator's α-β filter (:mod:`drake_gait.estimation`), in (0, 1]: how far
-    each camera frame pulls the estimate (β = α² / (2 − α) for the twist)."""
+    """α of the TwistEstimator (:mod:`drake_gait.estimation`), in (0, 1]: the share of each
+    camera frame's residual, against the estimate of its capture time, that corrects the pose
+    (1 trusts every frame fully; smaller smooths the camera's noise)."""
 
     # Grasp quality (§3) and the gait LP (8).
     w1: float = 0.98
@@ -374,11 +375,6 @@ class Scenario:
     plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
     seed: int = 0
     """Seeds every noise source, so a run is reproducible."""
-
-    def believed_object_mass(self) -> float:
-        """The object mass the controller uses (kg): ``controller.object_mass``, whatever the
-        object's true mass."""
-        return self.controller.object_mass
 
 
 def read_utf8(path: Path, error: type[ValueError] = ScenarioError) -> str:

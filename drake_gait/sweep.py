@@ -413,7 +413,7 @@ def trial_overrides(spec: SweepSpec, base: Scenario, values: dict) -> list[str]:
         fields[key] = value
 
     if "mass_error" in values:
-        belief = base.believed_object_mass()
+        belief = base.controller.object_mass
         derive("object.mass", _round(belief * (1 + float(values["mass_error"])), 9),
                "mass_error")
         derive("controller.object_mass", _round(belief, 9), "mass_error")

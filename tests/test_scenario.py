@@ -11,7 +11,7 @@ def test_defaults_are_the_papers_cylinder_task():
     assert s.object.mass == 0.5
     assert s.task.lift == 0.011 and s.task.yaw_rate == 0.2 and s.task.duration >= 66
     assert s.controller.gaits is True
-    assert s.believed_object_mass() == 0.5
+    assert s.controller.object_mass == 0.5
     assert s.plant.time_step == 0.001
     assert s.plant.discrete_contact_approximation == "sap"
     assert s.plant.contact_model == "hydroelastic_with_fallback"
@@ -22,7 +22,7 @@ def test_partial_file_keeps_other_defaults(tmp_path):
     path.write_text("object:\n  mass: 0.7\ncontroller:\n  object_mass: 0.5\n")
     s = load_scenario(path)
     assert s.object.mass == 0.7 and s.object.shape == "cylinder"
-    assert s.believed_object_mass() == 0.5
+    assert s.controller.object_mass == 0.5
     assert s.task == Scenario().task
 
 
@@ -42,9 +42,9 @@ def test_the_believed_mass_is_a_nominal_not_the_true_mass(tmp_path):
     path.write_text("object:\n  mass: 0.8\n")
     s = load_scenario(path)
     assert s.object.mass == 0.8
-    assert s.controller.object_mass == 0.5 and s.believed_object_mass() == 0.5
+    assert s.controller.object_mass == 0.5
     s = load_scenario(path, ["controller.object_mass=0.6", "object.mass=0.3"])
-    assert s.believed_object_mass() == 0.6
+    assert s.controller.object_mass == 0.6
 
 
 @pytest.mark.parametrize("shape, size, inside, outside", [
