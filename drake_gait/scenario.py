@@ -20,14 +20,12 @@ from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from drake_gait.hand import FINGERTIP_RADIUS
-
-SHAPES = {"cylinder": 2, "capsule": 2, "ellipsoid": 3, "sphere": 1, "box": 3}
-"""Each supported shape and the length of its ``size`` list."""
+from drake_gait.shapes import SHAPES, Shape
 
 HALF_WIDTH_RANGE = (0.025, 0.045)
 """The objects the hand is built for (DESIGN §3): radius or half-width in metres..."""
 HEIGHT_RANGE = (0.08, 0.14)
-"""...and height in metres (a sphere's height is its diameter and is not checked)."""
+"""...and height in metres, of the shapes whose ``height_checked`` says so (not a sphere's)."""
 MASS_RANGE = (0.2, 0.8)
 
 
@@ -40,9 +38,11 @@ class ObjectConfig:
     """The manipulated object, as the simulator knows it."""
 
     shape: str = "cylinder"
+    """A name in :data:`drake_gait.shapes.SHAPES`."""
     size: list[float] = dc.field(default_factory=lambda: [0.03, 0.10])
-    """cylinder/capsule [radius, length]; ellipsoid [a, b, c]; sphere [r]; box [x, y, z] (m).
-    A capsule's length excludes its two hemispherical caps, as in ``pydrake.geometry.Capsule``."""
+    """The shape's dimensions (m), in the order of its class's fields in
+    :mod:`drake_gait.shapes`: cylinder and capsule [radius, length] (a capsule's without its
+    caps), ellipsoid [a, b, c], sphere [radius], box [x, y, z]."""
     mass: float = 0.5
     com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
     """p_OBcm (m, in the object's frame O): where the centre of mass lies off the object's frame,
@@ -53,33 +53,10 @@ class ObjectConfig:
     friction: float = 1.0
     """The Coulomb coefficient of the fingertip–object pair."""
 
-    def half_extents(self) -> tuple[float, float, float]:
-        """Half-widths along the object's x, y and z axes (m)."""
-        s = self.size
-        if self.shape == "cylinder":
-            return s[0], s[0], s[1] / 2
-        if self.shape == "capsule":
-            return s[0], s[0], s[1] / 2 + s[0]
-        if self.shape == "sphere":
-            return s[0], s[0], s[0]
-        if self.shape == "ellipsoid":
-            return s[0], s[1], s[2]
-        return s[0] / 2, s[1] / 2, s[2] / 2
-
-    def contains(self, p_OQ) -> bool:
-        """Whether the point Q at p_OQ (m, in the object frame O) is inside the object or on
-        its surface."""
-        x, y, z = p_OQ
-        hx, hy, hz = self.half_extents()
-        if self.shape == "box":
-            return abs(x) <= hx and abs(y) <= hy and abs(z) <= hz
-        if self.shape == "cylinder":
-            return (x / hx) ** 2 + (y / hy) ** 2 <= 1 and abs(z) <= hz
-        if self.shape == "capsule":
-            # Within the radius of the axis segment between the caps' centres.
-            dz = max(abs(z) - self.size[1] / 2, 0.0)
-            return x * x + y * y + dz * dz <= self.size[0] ** 2
-        return (x / hx) ** 2 + (y / hy) ** 2 + (z / hz) ** 2 <= 1  # sphere, ellipsoid
+    def solid(self) -> Shape:
+        """The object's shape with its size (:mod:`drake_gait.shapes`): its geometry, inertia,
+        extents and support function."""
+        return SHAPES[self.shape](*self.size)
 
 
 @dc.dataclass
@@ -539,13 +516,16 @@ def validate(s: Scenario) -> None:
     o = s.object
     if o.shape not in SHAPES:
         raise ScenarioError(f"object.shape: unknown shape {o.shape!r}; one of {sorted(SHAPES)}")
-    if len(o.size) != SHAPES[o.shape]:
+    names = SHAPES[o.shape].size_names()
+    if len(o.size) != len(names):
         raise ScenarioError(
-            f"object.size: a {o.shape} takes {SHAPES[o.shape]} numbers, got {len(o.size)}"
+            f"object.size: a {o.shape} takes {len(names)} numbers [{', '.join(names)}], "
+            f"got {len(o.size)}"
         )
     if min(o.size) <= 0:
         raise ScenarioError(f"object.size: every entry must be > 0, got {o.size}")
-    hx, hy, hz = o.half_extents()
+    solid = o.solid()
+    hx, hy, hz = solid.half_extents()
     lo, hi = HALF_WIDTH_RANGE
     if not (lo - 1e-9 <= min(hx, hy) and max(hx, hy) <= hi + 1e-9):
         raise ScenarioError(
@@ -553,7 +533,7 @@ def validate(s: Scenario) -> None:
             f"[{lo}, {hi}] m"
         )
     lo, hi = HEIGHT_RANGE
-    if o.shape != "sphere" and not (lo - 1e-9 <= 2 * hz <= hi + 1e-9):
+    if solid.height_checked and not (lo - 1e-9 <= 2 * hz <= hi + 1e-9):
         raise ScenarioError(
             f"object.size: height {2 * hz:.4f} m is outside the hand's range [{lo}, {hi}] m"
         )
@@ -565,7 +545,7 @@ def validate(s: Scenario) -> None:
     if len(o.com_offset) != 3:
         raise ScenarioError(
             f"object.com_offset: expected 3 numbers, got {len(o.com_offset)}")
-    if not o.contains(o.com_offset):
+    if not solid.contains(o.com_offset):
         raise ScenarioError(
             f"object.com_offset: {o.com_offset} m is outside the {o.shape}; the centre of mass "
             "must lie inside the object")

@@ -1,6 +1,7 @@
 """The simulation side (DESIGN §1): hand + free object + pedestal in a MultibodyPlant.
 
-Only this module, the sensors and the metrics know the object's true shape, mass and friction.
+Only this module (with :mod:`drake_gait.shapes`), the sensors and the metrics know the object's
+true shape, mass and friction.
 The object is a free body under gravity resting on a pedestal at t = 0, its centre at the grasp
 height z = 0 and its lowest point on the pedestal's top; the initial grasp is computed for
 whatever object the scenario names: each fingertip is placed on the object's surface straight in
@@ -14,15 +15,11 @@ from pydrake.geometry import (
     AddContactMaterial,
     AddRigidHydroelasticProperties,
     Box,
-    Capsule,
     CollisionFilterDeclaration,
-    Cylinder,
-    Ellipsoid,
     GeometryId,
     GeometrySet,
     ProximityProperties,
     SceneGraph,
-    Sphere,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
@@ -35,7 +32,6 @@ from pydrake.multibody.tree import (
     PdControllerGains,
     RigidBody,
     SpatialInertia,
-    UnitInertia,
 )
 from pydrake.systems.framework import DiagramBuilder
 
@@ -86,46 +82,19 @@ class World:
         self.plant.SetFreeBodyPose(plant_context, self.object_body, self.X_WO0)
 
 
-def object_shape(obj: ObjectConfig):
-    """The pydrake geometry of the scenario's object, centred on its body frame."""
-    s = obj.size
-    return {
-        "cylinder": lambda: Cylinder(s[0], s[1]),
-        "capsule": lambda: Capsule(s[0], s[1]),
-        "sphere": lambda: Sphere(s[0]),
-        "ellipsoid": lambda: Ellipsoid(s[0], s[1], s[2]),
-        "box": lambda: Box(s[0], s[1], s[2]),
-    }[obj.shape]()
-
-
 def lowest_point_depth(obj: ObjectConfig, R_WO: np.ndarray) -> np.ndarray:
     """How far (m) below its origin the object reaches at orientations R_WO (N, 3, 3): its
     shape's support function h(u_O) = max over its points p_O of u_O · p_O, along
     u_O = R_WOᵀ (−z_W)."""
     u = -np.asarray(R_WO, dtype=float)[:, 2, :]  # row 2 of R_WO is z_W in O
-    ux, uy, uz = np.abs(u).T
-    s = obj.size
-    return {
-        "cylinder": lambda: s[1] / 2 * uz + s[0] * np.hypot(ux, uy),
-        "capsule": lambda: s[1] / 2 * uz + s[0],
-        "sphere": lambda: np.full(len(u), s[0]),
-        "ellipsoid": lambda: np.sqrt((s[0] * ux) ** 2 + (s[1] * uy) ** 2 + (s[2] * uz) ** 2),
-        "box": lambda: (s[0] * ux + s[1] * uy + s[2] * uz) / 2,
-    }[obj.shape]()
+    return obj.solid().support(u)
 
 
 def object_inertia(obj: ObjectConfig) -> SpatialInertia:
     """The spatial inertia of the object B about the origin of its frame O (the geometry's
     centroid, the frame the tracker reports), expressed in O: the uniform solid's central
     inertia with the centre of mass at p_OBcm = ``obj.com_offset``."""
-    s = obj.size
-    G_BBcm = {
-        "cylinder": lambda: UnitInertia.SolidCylinder(s[0], s[1], [0, 0, 1]),
-        "capsule": lambda: UnitInertia.SolidCapsule(s[0], s[1], [0, 0, 1]),
-        "sphere": lambda: UnitInertia.SolidSphere(s[0]),
-        "ellipsoid": lambda: UnitInertia.SolidEllipsoid(s[0], s[1], s[2]),
-        "box": lambda: UnitInertia.SolidBox(s[0], s[1], s[2]),
-    }[obj.shape]()
+    G_BBcm = obj.solid().unit_inertia()
     p_OBcm = np.array(obj.com_offset, dtype=float)
     return SpatialInertia(obj.mass, p_OBcm, G_BBcm.ShiftFromCenterOfMass(-p_OBcm))
 
@@ -137,36 +106,18 @@ def pair_friction(mu_pair: float, mu_other: float = FINGERTIP_FRICTION) -> float
     return mu_pair * mu_other / (2 * mu_other - mu_pair)
 
 
-def surface_point(obj: ObjectConfig, u_O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where the ray from the object's centre along the horizontal unit ``u_O`` leaves the
-    surface, and the outward unit normal there (both in the object frame)."""
-    hx, hy, _ = obj.half_extents()
-    if obj.shape == "box":
-        t = min(hx / abs(u_O[0]) if abs(u_O[0]) > 1e-12 else np.inf,
-                hy / abs(u_O[1]) if abs(u_O[1]) > 1e-12 else np.inf)
-        p = t * u_O
-        n = np.zeros(3)
-        axis = 0 if abs(abs(p[0]) - hx) < 1e-12 else 1
-        n[axis] = np.sign(p[axis])
-        return p, n
-    # Every other shape has an elliptical horizontal section at its centre.
-    t = 1.0 / np.sqrt((u_O[0] / hx) ** 2 + (u_O[1] / hy) ** 2)
-    p = t * u_O
-    n = np.array([p[0] / hx**2, p[1] / hy**2, 0.0])
-    return p, n / np.linalg.norm(n)
-
-
 def fingertip_targets(obj: ObjectConfig, X_WO: RigidTransform, hand: HandModel,
                       depth: float) -> np.ndarray:
     """Fingertip-sphere centres (4, 3) on the object's surface straight in from each knuckle,
     sunk ``depth`` into it along the surface normal."""
     hand.update(hand.q_mid)
+    solid = obj.solid()
     targets = []
     for k in range(N_FINGERS):
         knuckle = hand.plant.GetFrameByName(f"finger{k}_knuckle").CalcPoseInWorld(hand.context)
         u_W = knuckle.translation() * np.array([1.0, 1.0, 0.0])
         u_O = X_WO.rotation().inverse() @ (u_W / np.linalg.norm(u_W))
-        p_O, n_O = surface_point(obj, u_O)
+        p_O, n_O = solid.surface_point(u_O)
         targets.append(X_WO @ (p_O + (FINGERTIP_RADIUS - depth) * n_O))
     return np.array(targets)
 
@@ -223,7 +174,8 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
     obj = scenario.object
     object_instance = plant.AddModelInstance("object")
     body = plant.AddRigidBody("object", object_instance, object_inertia(obj))
-    shape = object_shape(obj)
+    solid = obj.solid()
+    shape = solid.drake_shape()
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(*(2 * [pair_friction(obj.friction)])),
                        properties=props)
@@ -232,7 +184,7 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
     plant.RegisterVisualGeometry(body, RigidTransform(), shape, "object_visual",
                                  [0.85, 0.85, 0.8, 0.9])
     # A stripe across the object's top so its rotation reads in the recording.
-    hx, _, hz = obj.half_extents()
+    hx, _, hz = solid.half_extents()
     plant.RegisterVisualGeometry(body, RigidTransform([hx * 0.45, 0, hz]),
                                  Box(hx * 0.9, 0.005, 0.002), "object_marker", [0.8, 0.1, 0.1, 1])
 

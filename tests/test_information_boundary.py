@@ -1,8 +1,12 @@
 """DESIGN §1: the controller side reads the hand's encoders, the tactile readings, the tracker's
 pose frames and its own systems — nothing else of the simulation, and no velocity of the object."""
 
+import ast
+from pathlib import Path
+
 import pytest
 
+from drake_gait import PACKAGE_DIR
 from drake_gait.bench import CYLINDER
 from drake_gait.diagram import build_diagram
 from drake_gait.scenario import load_scenario
@@ -49,3 +53,38 @@ def test_the_tracker_sees_the_object_pose_only(handles):
     tracker = [(port, source, name) for (reader, port), (source, name)
                in _sources(handles).items() if reader == "ObjectTracker"]
     assert tracker == [("body_poses", plant, plant.get_body_poses_output_port().get_name())]
+
+
+def _source(module: str) -> Path | None:
+    """The file of the drake_gait module ``module``, None if it is no module (a name in one)."""
+    path = PACKAGE_DIR.parent.joinpath(*module.split("."))
+    for candidate in (path.with_suffix(".py"), path / "__init__.py"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _imports(module: str) -> set[str]:
+    """The drake_gait modules ``module`` imports (``from drake_gait import quality`` too)."""
+    found = set()
+    for node in ast.walk(ast.parse(_source(module).read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            found |= {node.module, *(f"{node.module}.{a.name}" for a in node.names)}
+    return {m for m in found if m.split(".")[0] == "drake_gait" and _source(m)}
+
+
+def test_the_controller_s_code_imports_no_simulation_module(handles):
+    # What the controller systems' modules import, and what those import, short of the schema
+    # (scenario.py holds both sides' sections): never the world nor the object's shapes.
+    todo = {type(s).__module__ for s in handles.diagram.GetSystems()
+            if type(s).__name__ in CONTROLLER_SIDE}
+    seen = set()
+    while todo:
+        module = todo.pop()
+        seen.add(module)
+        todo |= _imports(module) - seen - {"drake_gait.scenario"}
+    assert {"drake_gait.systems.manipulation", "drake_gait.force_qp", "drake_gait.quality",
+            "drake_gait.hand"} <= seen
+    assert not seen & {"drake_gait.world", "drake_gait.shapes", "drake_gait.metrics"}

@@ -1,6 +1,6 @@
 import pytest
 
-from drake_gait.scenario import ObjectConfig, Scenario, ScenarioError, load_scenario
+from drake_gait.scenario import Scenario, ScenarioError, load_scenario
 
 SCENARIOS = ["cylinder.yaml", "ellipsoid.yaml", "cylinder_no_gaits.yaml"]
 
@@ -45,20 +45,6 @@ def test_the_believed_mass_is_a_nominal_not_the_true_mass(tmp_path):
     assert s.controller.object_mass == 0.5
     s = load_scenario(path, ["controller.object_mass=0.6", "object.mass=0.3"])
     assert s.controller.object_mass == 0.6
-
-
-@pytest.mark.parametrize("shape, size, inside, outside", [
-    ("cylinder", [0.03, 0.10], [0.0, 0.029, 0.049], [0.0, 0.029, 0.051]),
-    ("cylinder", [0.03, 0.10], [0.021, 0.021, 0.0], [0.0212, 0.0213, 0.0]),
-    ("capsule", [0.03, 0.06], [0.0, 0.0, 0.059], [0.02, 0.0, 0.055]),
-    ("sphere", [0.04], [0.0228, 0.0228, 0.0228], [0.0232, 0.0232, 0.0232]),
-    ("ellipsoid", [0.04, 0.03, 0.05], [0.0, 0.0, 0.0499], [0.0, 0.0301, 0.0]),
-    ("box", [0.08, 0.06, 0.10], [0.039, 0.029, 0.049], [0.039, 0.031, 0.0]),
-])
-def test_contains_is_the_object_s_solid(shape, size, inside, outside):
-    o = ObjectConfig(shape=shape, size=size)
-    assert o.contains(inside) and o.contains([0.0, 0.0, 0.0])
-    assert not o.contains(outside)
 
 
 def test_com_offset_defaults_to_the_tracked_frame_and_takes_a_point_inside():

@@ -8,7 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_gait import PACKAGE_DIR
 from drake_gait.scenario import ObjectConfig, load_scenario
-from drake_gait.world import add_world, lowest_point_depth, object_inertia, surface_point
+from drake_gait.world import add_world, lowest_point_depth, object_inertia
 
 # Objects across DESIGN §3's range; the grasp must be computed for each, not tabled.
 OBJECTS = [
@@ -99,9 +99,9 @@ def test_lowest_point_depth_of_each_shape_upright_on_its_side_and_tilted():
     ellipsoid = ObjectConfig(shape="ellipsoid", size=[0.04, 0.03, 0.05])
     box = ObjectConfig(shape="box", size=[0.08, 0.06, 0.1])
     for obj in (cylinder, capsule, sphere, ellipsoid, box):
-        assert lowest_point_depth(obj, _tilted(0.0)) == pytest.approx([obj.half_extents()[2]])
-        assert lowest_point_depth(obj, _tilted(np.pi / 2)) == pytest.approx(
-            [obj.half_extents()[1]])
+        _, hy, hz = obj.solid().half_extents()
+        assert lowest_point_depth(obj, _tilted(0.0)) == pytest.approx([hz])
+        assert lowest_point_depth(obj, _tilted(np.pi / 2)) == pytest.approx([hy])
     theta = 0.3
     assert lowest_point_depth(cylinder, _tilted(theta)) == pytest.approx(
         [0.05 * np.cos(theta) + 0.03 * np.sin(theta)])  # the rim
@@ -114,22 +114,6 @@ def test_lowest_point_depth_of_each_shape_upright_on_its_side_and_tilted():
     assert lowest_point_depth(box, _tilted(np.pi / 4)) == pytest.approx(
         [(0.03 + 0.05) / np.sqrt(2)])  # an edge
     assert lowest_point_depth(box, _tilted(np.pi)) == pytest.approx([0.05])  # upside down
-
-
-def test_surface_point_of_an_ellipse_and_a_box():
-    e = ObjectConfig(shape="ellipsoid", size=[0.04, 0.03, 0.05])
-    p, n = surface_point(e, np.array([0.0, 1.0, 0.0]))
-    np.testing.assert_allclose(p, [0, 0.03, 0])
-    np.testing.assert_allclose(n, [0, 1, 0])
-    u = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
-    p, n = surface_point(e, u)
-    assert (p[0] / 0.04) ** 2 + (p[1] / 0.03) ** 2 == pytest.approx(1.0)
-    np.testing.assert_allclose(n, np.array([p[0] / 0.04**2, p[1] / 0.03**2, 0])
-                               / np.linalg.norm([p[0] / 0.04**2, p[1] / 0.03**2]))
-    b = ObjectConfig(shape="box", size=[0.08, 0.06, 0.1])
-    p, n = surface_point(b, u)
-    np.testing.assert_allclose(p, [0.03, 0.03, 0])
-    np.testing.assert_allclose(n, [0, 1, 0])
 
 
 def test_pair_friction_combines_to_the_scenarios():
