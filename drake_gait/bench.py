@@ -27,7 +27,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
-from drake_gait import PACKAGE_DIR, quality
+from drake_gait import SCENARIOS_DIR, quality
 from drake_gait.diagram import build_diagram
 from drake_gait.force_qp import ContactForceQp
 from drake_gait.gait_lp import GaitLp
@@ -40,7 +40,7 @@ from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 BENCH_POSTURE = np.tile(np.radians([81.0, 0.0, 65.0]), N_FINGERS)
 """q (12,) of every micro-benchmark: the fingertips around a cylinder about the world z axis."""
-CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 DEFAULT_DURATION = 10.0
 """Simulated seconds of the closed-loop benchmark."""
 CHUNK = 0.5
@@ -291,7 +291,8 @@ def main(argv=None) -> int:
                         help=f"simulated seconds of the closed loop (default {DEFAULT_DURATION:g})")
     parser.add_argument("--samples", type=int, default=2000,
                         help="repetitions of each micro-benchmark (default 2000)")
-    parser.add_argument("--scenario", default=str(CYLINDER), help="scenario YAML (cylinder.yaml)")
+    parser.add_argument("--scenario", default=str(CYLINDER),
+                        help="scenario YAML file or built-in scenario's name (default: cylinder)")
     args = parser.parse_args(argv)
     if not args.duration > 0 or args.samples < 1:
         parser.error("--duration must be > 0 and --samples >= 1")

@@ -11,7 +11,8 @@ import signal
 import sys
 from pathlib import Path
 
-from drake_gait.scenario import ScenarioError, load_scenario
+from drake_gait import SCENARIOS_DIR, SWEEPS_DIR
+from drake_gait.scenario import ScenarioError, builtin_names, load_scenario
 
 EXIT_BAD_INPUT = 2
 
@@ -44,7 +45,8 @@ def main(argv=None) -> int:
     parser = _Parser(prog="drake-gait", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="simulate a scenario and write its outputs")
-    run.add_argument("scenario", type=Path, help="scenario YAML (sim/scenarios/*.yaml)")
+    run.add_argument("scenario", help="a scenario YAML file, or a built-in scenario's name "
+                                      f"({', '.join(builtin_names(SCENARIOS_DIR))})")
     run.add_argument("--out", type=Path, required=True, help="output directory")
     run.add_argument("--set", dest="overrides", action="append", default=[],
                      metavar="KEY.PATH=VALUE", help="override one scenario field (repeatable)")
@@ -69,14 +71,16 @@ def main(argv=None) -> int:
     rep.add_argument("dir", type=Path, help="a run's output directory")
     ev = sub.add_parser("eval", help="run the acceptance scenarios and judge them against the "
                                      "targets (exit 1 when one fails)")
-    ev.add_argument("scenarios", nargs="*", help="acceptance scenario files (default: all)")
+    ev.add_argument("scenarios", nargs="*", metavar="NAME",
+                    help="built-in acceptance scenarios, e.g. cylinder (default: all)")
     ev.add_argument("--out", type=Path, default=Path("out/eval"), help="where the runs go")
     ev.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY.PATH=VALUE", help="override a field in every scenario")
     ev.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
     sw = sub.add_parser("sweep", help="run a Monte-Carlo robustness campaign on dask and report "
                                       "its success rate (exit 1 below the spec's target)")
-    sw.add_argument("spec", nargs="?", type=Path, help="sweep spec YAML (sim/sweeps/*.yaml)")
+    sw.add_argument("spec", nargs="?", help="a sweep spec YAML file, or a built-in spec's name "
+                                            f"({', '.join(builtin_names(SWEEPS_DIR))})")
     sw.add_argument("--out", type=Path, help="sweep directory: results.csv, report.md, "
                                              "heatmap.png, trials/ (rerun to resume)")
     sw.add_argument("--scheduler", metavar="ADDRESS", default=None,

@@ -13,9 +13,8 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from drake_gait import PACKAGE_DIR
+from drake_gait import SCENARIOS_DIR
 
-SCENARIOS_DIR = PACKAGE_DIR.parent / "sim" / "scenarios"
 TWO_TURNS = 4 * math.pi
 
 
@@ -47,29 +46,28 @@ ROBUST = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
           _at_most("max_orientation_error_rad", 0.04))
 GENERAL = (HELD, _at_least("rotation_rad", 2 * math.pi), ON_PATH)
 
-ACCEPTANCE: dict[str, tuple[Target, ...]] = {
-    "cylinder.yaml": PAPER,
-    "ellipsoid.yaml": PAPER,
-    "cylinder_no_gaits.yaml": (HELD, ON_PATH,
-                               Target("max_yaw_rad < pi/2",
-                                      lambda m: m["max_yaw_rad"] < math.pi / 2)),
-    "robust_heavy.yaml": ROBUST,
-    "robust_light.yaml": ROBUST,
-    "robust_heavy50.yaml": ROBUST,
-    "robust_light50.yaml": ROBUST,
-    "robust_sensing.yaml": ROBUST,
-    "sphere.yaml": GENERAL,
-    "capsule.yaml": GENERAL,
-    "ellipsoid_wide.yaml": GENERAL,
-    "cylinder_small.yaml": GENERAL,
-    "cylinder_large.yaml": GENERAL,
+ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
+    "cylinder": PAPER,
+    "ellipsoid": PAPER,
+    "cylinder_no_gaits": (HELD, ON_PATH,
+                          Target("max_yaw_rad < pi/2", lambda m: m["max_yaw_rad"] < math.pi / 2)),
+    "robust_heavy": ROBUST,
+    "robust_light": ROBUST,
+    "robust_heavy50": ROBUST,
+    "robust_light50": ROBUST,
+    "robust_sensing": ROBUST,
+    "sphere": GENERAL,
+    "capsule": GENERAL,
+    "ellipsoid_wide": GENERAL,
+    "cylinder_small": GENERAL,
+    "cylinder_large": GENERAL,
 }
 
 
 def run_one(name: str, out: Path, overrides: list[str]) -> dict:
     """Runs one acceptance scenario into out/<name> and returns its metrics (or an error)."""
-    run_dir = out / Path(name).stem
-    cmd = [sys.executable, "-m", "drake_gait.cli", "run", str(SCENARIOS_DIR / name),
+    run_dir = out / name
+    cmd = [sys.executable, "-m", "drake_gait.cli", "run", str(SCENARIOS_DIR / f"{name}.yaml"),
            "--out", str(run_dir), "--no-recording", "--force"]
     for item in overrides:
         cmd += ["--set", item]
@@ -131,7 +129,8 @@ def format_table(rows: list[dict]) -> str:
 
 
 def main(args) -> int:
-    names = args.scenarios or list(ACCEPTANCE)
+    # cylinder.yaml names the cylinder too, as eval's names were the files' once.
+    names = [n.removesuffix(".yaml") for n in args.scenarios] or list(ACCEPTANCE)
     unknown = [n for n in names if n not in ACCEPTANCE]
     if unknown:
         sys.stderr.write(f"drake-gait: unknown acceptance scenario {unknown[0]!r}; one of "

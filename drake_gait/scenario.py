@@ -19,6 +19,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from drake_gait import SCENARIOS_DIR
 from drake_gait.hand import FINGERTIP_RADIUS
 from drake_gait.shapes import SHAPES, Shape
 
@@ -365,8 +366,31 @@ def read_utf8(path: Path, error: type[ValueError] = ScenarioError) -> str:
         raise error(f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
 
 
+def builtin_names(directory: Path) -> list[str]:
+    """The names of the built-in files in ``directory`` (``cylinder`` for cylinder.yaml)."""
+    return sorted(p.stem for p in directory.glob("*.yaml"))
+
+
+def builtin(name_or_path: str | Path, directory: Path, what: str,
+            error: type[ValueError] = ScenarioError) -> Path:
+    """The file that ``name_or_path`` names: the built-in ``directory/NAME.yaml`` for a NAME of
+    one there (``cylinder``), else the path itself. A bare word (no directory, no suffix) that
+    is neither a built-in name nor a file raises ``error``, its one line listing the built-in
+    names (scenarios and sweep specs alike)."""
+    text = str(name_or_path)
+    names = builtin_names(directory)
+    if text in names:
+        return directory / f"{text}.yaml"
+    path = Path(text)
+    if text == path.name and not path.suffix and not path.exists():
+        raise error(f"{text}: no such {what} file, nor a built-in {what} "
+                    f"(one of {', '.join(names)})")
+    return path
+
+
 def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> Scenario:
-    """Loads ``path`` (None: the defaults), applies ``key.path=value`` overrides, validates.
+    """Loads ``path`` (a file, or a built-in scenario's name; None: the defaults), applies
+    ``key.path=value`` overrides, validates.
 
     Raises ScenarioError with a one-line message naming the field for every bad input: a file
     that cannot be read or is not UTF-8, YAML that does not parse, an unknown key, a value of
@@ -374,7 +398,7 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
     """
     scenario = Scenario()
     if path is not None:
-        path = Path(path)
+        path = builtin(path, SCENARIOS_DIR, "scenario")
         text = read_utf8(path)
         tree = parse_yaml(text, f"{path}", f"{path}")
         scenario = _load_layer(tree, text, scenario, str(path))

@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from drake_gait import SWEEPS_DIR
 from drake_gait.run import (
     EXIT_BAD_INPUT,
     EXIT_DROPPED,
@@ -63,7 +64,14 @@ from drake_gait.run import (
     Stop,
     atomic_write,
 )
-from drake_gait.scenario import Scenario, ScenarioError, load_scenario, parse_yaml, read_utf8
+from drake_gait.scenario import (
+    Scenario,
+    ScenarioError,
+    builtin,
+    load_scenario,
+    parse_yaml,
+    read_utf8,
+)
 
 EXIT_BELOW_TARGET = 1
 KINDS = ("constant", "uniform", "integers", "choice", "grid")
@@ -153,9 +161,10 @@ class Trial:
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Reads and checks the sweep spec at ``path``. Raises SweepError with a one-line message
-    naming the file and the field for every bad input, like :func:`load_scenario`."""
-    path = Path(path)
+    """Reads and checks the sweep spec at ``path`` (or the built-in spec of that name). Raises
+    SweepError with a one-line message naming the file and the field for every bad input, like
+    :func:`load_scenario`."""
+    path = builtin(path, SWEEPS_DIR, "sweep spec", SweepError)
     spec = parse_spec(read_utf8(path, SweepError), path)
     if not spec.base.is_file():
         raise SweepError(f"{path}: base: no scenario file {spec.base}")

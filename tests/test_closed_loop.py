@@ -5,7 +5,7 @@ one finger gait from its start to the finger re-joining the grasp."""
 import numpy as np
 import pytest
 
-from drake_gait import PACKAGE_DIR
+from drake_gait import SCENARIOS_DIR
 from drake_gait.hand import HandModel
 from drake_gait.metrics import (
     finished_gait_windows,
@@ -16,12 +16,11 @@ from drake_gait.metrics import (
 from drake_gait.run import run_scenario
 from drake_gait.scenario import ControllerConfig, load_scenario
 
-SCENARIOS = PACKAGE_DIR.parent / "sim" / "scenarios"
 CONFIG = ControllerConfig()
 
 
 def _run(tmp_path, scenario, overrides):
-    scenario = load_scenario(SCENARIOS / scenario, overrides)
+    scenario = load_scenario(SCENARIOS_DIR / scenario, overrides)
     metrics, code = run_scenario(scenario, tmp_path, record=False, progress=None)
     assert code == 0 and not metrics["dropped"]
     return dict(np.load(tmp_path / "log.npz"))

@@ -1,4 +1,4 @@
-"""models/hand.sdf is the paper's Fig. 4 hand."""
+"""drake_gait/models/hand.sdf is the paper's Fig. 4 hand."""
 
 import numpy as np
 import pytest

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
-from drake_gait import PACKAGE_DIR
+from drake_gait import SCENARIOS_DIR
 from drake_gait import cli as cli_module
 from drake_gait import run as run_module
 from drake_gait.force_qp import ContactForceQp
@@ -32,7 +32,7 @@ from drake_gait.systems import desired_motion as desired_module
 from drake_gait.systems.tactile import TactileSensorArray
 from drake_gait.systems.twist_estimator import TwistEstimator
 
-CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 FIGURES = ("pose_error.png", "quality.png", "contact.png", "grasp.png")
 # Gaits start as soon as the hand has held for min_hold_time, so that a 1 s run exercises the
 # gait planner's LP as well as the force QP.
@@ -150,6 +150,10 @@ def test_missing_or_unreadable_file_exits_2(tmp_path, capsys):
     assert_one_line(capsys, cli(["run", tmp_path / "absent.yaml", "--out", tmp_path / "o"]),
                     ("absent.yaml", "cannot read"))
     assert_one_line(capsys, cli(["run", tmp_path, "--out", tmp_path / "o"]), "cannot read")
+    # A bare word is a built-in scenario's name (or a file), and the line lists the names.
+    assert_one_line(capsys, cli(["run", "cylindre", "--out", tmp_path / "o"]),
+                    ("cylindre", "built-in scenario", "capsule, cylinder, cylinder_large"))
+    assert not (tmp_path / "o").exists()
 
 
 BAD_ARGS = [

@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from drake_gait import PACKAGE_DIR
+from drake_gait import SCENARIOS_DIR
 from drake_gait.cli import main
 
-CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 METRIC_KEYS = {"dropped", "rotation_rad", "lift_m", "max_position_error_m",
                "max_orientation_error_rad", "gait_count", "sim_time_s", "wall_time_s",
                "realtime_factor", "controller_tick_ms", "solver_failures",
@@ -24,7 +24,7 @@ LOG_SHAPES = {"object_pose": 7, "object_pose_desired": 7, "q": 12, "v": 12, "tau
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    code = main(["run", str(CYLINDER), "--out", str(out), "--set", "task.duration=1.5",
+    code = main(["run", "cylinder", "--out", str(out), "--set", "task.duration=1.5",
                  "--force"])
     return out, code
 

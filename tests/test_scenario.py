@@ -1,8 +1,12 @@
+import fnmatch
+from pathlib import Path
+
 import pytest
 
-from drake_gait.scenario import Scenario, ScenarioError, load_scenario
+from drake_gait import PACKAGE_DIR, SCENARIOS_DIR
+from drake_gait.scenario import Scenario, ScenarioError, builtin_names, load_scenario
 
-SCENARIOS = ["cylinder.yaml", "ellipsoid.yaml", "cylinder_no_gaits.yaml"]
+SCENARIOS = ["cylinder", "ellipsoid", "cylinder_no_gaits"]
 
 
 def test_defaults_are_the_papers_cylinder_task():
@@ -28,12 +32,44 @@ def test_partial_file_keeps_other_defaults(tmp_path):
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_shipped_scenarios_load(name):
-    from drake_gait import PACKAGE_DIR
-
-    s = load_scenario(PACKAGE_DIR.parent / "sim" / "scenarios" / name)
+    s = load_scenario(SCENARIOS_DIR / f"{name}.yaml")
     assert s.task.lift == 0.011 and s.task.yaw_rate == 0.2
     assert s.task.duration * s.task.yaw_rate >= 4 * 3.14159  # two full turns of command
-    assert s.controller.gaits == (name != "cylinder_no_gaits.yaml")
+    assert s.controller.gaits == (name != "cylinder_no_gaits")
+
+
+def test_a_built_in_scenario_is_named_by_its_name_and_a_file_by_its_path(tmp_path, monkeypatch):
+    s = load_scenario("ellipsoid")
+    assert s.object == load_scenario(SCENARIOS_DIR / "ellipsoid.yaml").object != Scenario().object
+    with pytest.raises(ScenarioError) as e:
+        load_scenario("ellipsoyd")
+    assert str(e.value) == ("ellipsoyd: no such scenario file, nor a built-in scenario (one of "
+                            f"{', '.join(builtin_names(SCENARIOS_DIR))})")
+    assert "cylinder, cylinder_large" in str(e.value)
+    monkeypatch.chdir(tmp_path)
+    Path("ellipsoyd").write_text("object:\n  mass: 0.7\n")  # a file needs no suffix...
+    assert load_scenario("ellipsoyd").object.mass == 0.7
+    Path("cylinder.yaml").write_text("object:\n  mass: 0.6\n")  # ...and with one it is a file
+    assert load_scenario("cylinder.yaml").object.mass == 0.6
+    Path("cylinder").mkdir()  # a bare built-in name is the built-in one
+    assert load_scenario("cylinder").object.mass == 0.5
+    with pytest.raises(ScenarioError, match="absent.yaml: cannot read"):
+        load_scenario("absent.yaml")
+
+
+def test_every_data_file_of_the_package_is_package_data():
+    # A file the code reads from the package that pyproject.toml does not declare is missing
+    # from every non-editable install.
+    tomllib = pytest.importorskip("tomllib")
+    path = PACKAGE_DIR.parent / "pyproject.toml"
+    if not path.is_file():
+        pytest.skip("an installed package: its pyproject.toml is not beside it")
+    pyproject = tomllib.loads(path.read_text())
+    patterns = pyproject["tool"]["setuptools"]["package-data"]["drake_gait"]
+    data = [p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*")
+            if p.is_file() and p.suffix not in (".py", ".pyc")]
+    assert {"models/hand.sdf", "scenarios/cylinder.yaml", "sweeps/smoke.yaml"} <= set(data)
+    assert [f for f in data if not any(fnmatch.fnmatch(f, p) for p in patterns)] == []
 
 
 def test_the_believed_mass_is_a_nominal_not_the_true_mass(tmp_path):

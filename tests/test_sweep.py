@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from drake_gait import PACKAGE_DIR
+from drake_gait import SCENARIOS_DIR, SWEEPS_DIR
 from drake_gait.cli import main
 from drake_gait.scenario import load_scenario
 from drake_gait.sweep import (
@@ -28,10 +28,9 @@ from drake_gait.sweep import (
     write_results,
 )
 
-SWEEPS = PACKAGE_DIR.parent / "sim" / "sweeps"
-SMOKE = SWEEPS / "smoke.yaml"
-HEADLINE = SWEEPS / "headline.yaml"
-CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
+SMOKE = SWEEPS_DIR / "smoke.yaml"
+HEADLINE = SWEEPS_DIR / "headline.yaml"
+CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 HEAD = f"base: {CYLINDER}\ntrials: 4\nseed: 1\ntimeout: 60\n"
 
 
@@ -109,6 +108,17 @@ def test_bad_spec_exits_2_in_one_line_before_anything_is_written(tmp_path, capsy
     assert "no sweep.json" in capsys.readouterr().err
 
 
+def test_a_built_in_spec_is_named_by_its_name(tmp_path, capsys):
+    spec = load_spec("headline")
+    assert spec.path == HEADLINE and spec.text == HEADLINE.read_text()
+    out = tmp_path / "out"
+    assert main(["sweep", "headlines", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == ("drake-gait: headlines: no such sweep spec file, nor a built-in sweep spec "
+                   "(one of cylinder_noise, headline, smoke)\n")
+    assert not out.exists()
+
+
 def test_headline_spec_is_the_campaign():
     spec = load_spec(HEADLINE)
     assert spec.base.resolve() == CYLINDER.resolve()
@@ -134,7 +144,7 @@ def test_headline_spec_is_the_campaign():
 def test_cylinder_noise_spec_is_the_acceptance_cylinder_under_noise():
     """The acceptance run's cylinder task (its duration, two full turns), only the tracker's
     noise and its seed added."""
-    spec = load_spec(SWEEPS / "cylinder_noise.yaml")
+    spec = load_spec(SWEEPS_DIR / "cylinder_noise.yaml")
     assert spec.base.resolve() == CYLINDER.resolve()
     assert list(spec.parameters) == ["seed"] and spec.success_rotation == pytest.approx(4 * math.pi)
     base = load_scenario(CYLINDER)
@@ -282,7 +292,7 @@ def test_a_run_that_rejects_its_input_is_a_failed_trial(tmp_path):
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """sim/sweeps/smoke.yaml, run once on a LocalCluster of 2 workers (3 trials of 2 s)."""
+    """drake_gait/sweeps/smoke.yaml, run once on a LocalCluster of 2 workers (3 trials of 2 s)."""
     out = tmp_path_factory.mktemp("smoke") / "sweep"
     code = main(["sweep", str(SMOKE), "--out", str(out), "--workers", "2"])
     return out, code
