@@ -1,5 +1,5 @@
-"""The latency curve of the README: the paper's cylinder with the 60 Hz tracker, one 66 s run per
-latency. Reruns: ``drake-gait run sim/scenarios/cylinder.yaml --set sensors.tracker_latency=L
+"""The latency curve (docs/results/README.md): the paper's cylinder with the 60 Hz tracker, one
+66 s run per latency. Reruns: ``drake-gait run cylinder --set sensors.tracker_latency=L
 --out out/latency/L --no-recording`` for each L, then ``python docs/results/latency_curve/plot.py
 out/latency`` (it reads each run's metrics.json, writes results.csv and latency.png here)."""
 
