@@ -33,10 +33,10 @@ from drake_gait.force_qp import ContactForceQp
 from drake_gait.gait_lp import GaitLp
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel, finger_slice
 from drake_gait.scenario import ControllerConfig, Scenario, load_scenario
+from drake_gait.sim.tactile import CONTACT_THRESHOLD
 from drake_gait.systems.gait_planner import FingerGaitPlanner
 from drake_gait.systems.manipulation import ManipulationController
 from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer, contact_points
-from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 BENCH_POSTURE = np.tile(np.radians([81.0, 0.0, 65.0]), N_FINGERS)
 """q (12,) of every micro-benchmark: the fingertips around a cylinder about the world z axis."""

@@ -23,19 +23,20 @@ from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
 from drake_gait.hand import HandModel
 from drake_gait.scenario import Scenario
+from drake_gait.sim.actuator import ActuatorModel
+from drake_gait.sim.disturbance import ObjectDisturbance
+from drake_gait.sim.grasp_hold import GraspHoldReference
+from drake_gait.sim.object_tracker import ObjectTracker
+from drake_gait.sim.tactile import TactileSensorArray
+from drake_gait.sim.world import World, add_world, fingertip_targets, solve_fingertip_ik
 from drake_gait.systems.desired_motion import DesiredObjectMotion
-from drake_gait.systems.disturbance import ObjectDisturbance
 from drake_gait.systems.gait_indicator import GaitIndicator
 from drake_gait.systems.gait_planner import FingerGaitPlanner
-from drake_gait.systems.grasp_hold import GraspHoldReference
 from drake_gait.systems.manipulation import ManipulationController
-from drake_gait.systems.object_tracker import ObjectTracker
 from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer
-from drake_gait.systems.tactile import TactileSensorArray
 from drake_gait.systems.timing import TickTimer
-from drake_gait.systems.torque_pid import ActuatorModel, TorqueCommandMux, TorquePid
+from drake_gait.systems.torque_pid import TorqueCommandMux, TorquePid
 from drake_gait.systems.twist_estimator import TwistEstimator
-from drake_gait.world import World, add_world, fingertip_targets, solve_fingertip_ik
 
 LOG_PERIOD = 0.01
 """Seconds between logged samples (100 Hz: the paper's figures need no more)."""

@@ -5,8 +5,8 @@ import numpy as np
 from drake_gait import quality
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
 from drake_gait.scenario import ControllerConfig
+from drake_gait.sim.tactile import CONTACT_THRESHOLD
 from drake_gait.systems.quality_analyzer import contact_points
-from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
 DROP_HEIGHT = 0.02
 """"fell": the object is this far (m) below the height the task wants it at — well below its

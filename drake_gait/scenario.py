@@ -21,7 +21,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from drake_gait import SCENARIOS_DIR
 from drake_gait.hand import FINGERTIP_RADIUS
-from drake_gait.shapes import SHAPES, Shape
+from drake_gait.sim.shapes import SHAPES, Shape
 
 HALF_WIDTH_RANGE = (0.025, 0.045)
 """The objects the hand is built for (DESIGN §3): radius or half-width in metres..."""
@@ -39,10 +39,10 @@ class ObjectConfig:
     """The manipulated object, as the simulator knows it."""
 
     shape: str = "cylinder"
-    """A name in :data:`drake_gait.shapes.SHAPES`."""
+    """A name in :data:`drake_gait.sim.shapes.SHAPES`."""
     size: list[float] = dc.field(default_factory=lambda: [0.03, 0.10])
     """The shape's dimensions (m), in the order of its class's fields in
-    :mod:`drake_gait.shapes`: cylinder and capsule [radius, length] (a capsule's without its
+    :mod:`drake_gait.sim.shapes`: cylinder and capsule [radius, length] (a capsule's without its
     caps), ellipsoid [a, b, c], sphere [radius], box [x, y, z]."""
     mass: float = 0.5
     com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -55,7 +55,7 @@ class ObjectConfig:
     """The Coulomb coefficient of the fingertip–object pair."""
 
     def solid(self) -> Shape:
-        """The object's shape with its size (:mod:`drake_gait.shapes`): its geometry, inertia,
+        """The object's shape with its size (:mod:`drake_gait.sim.shapes`): its geometry, inertia,
         extents and support function."""
         return SHAPES[self.shape](*self.size)
 
@@ -574,7 +574,7 @@ def validate(s: Scenario) -> None:
             f"object.com_offset: {o.com_offset} m is outside the {o.shape}; the centre of mass "
             "must lie inside the object")
     _positive("object.friction", o.friction)
-    from drake_gait.world import FINGERTIP_FRICTION  # world imports this module
+    from drake_gait.sim.world import FINGERTIP_FRICTION  # world imports this module
 
     if o.friction >= 2 * FINGERTIP_FRICTION:
         raise ScenarioError(

@@ -4,7 +4,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_gait.bench import BENCH_POSTURE, tactile_toward_axis
 from drake_gait.hand import HandModel
 from drake_gait.scenario import load_scenario
-from drake_gait.world import add_world
+from drake_gait.sim.world import add_world
 
 
 @pytest.fixture(scope="session")

@@ -9,7 +9,7 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.analysis import Simulator
 
 from drake_gait.scenario import DisturbanceWindow
-from drake_gait.systems.disturbance import ObjectDisturbance
+from drake_gait.sim.disturbance import ObjectDisturbance
 
 WINDOWS = [DisturbanceWindow(start=1.0, end=2.0, force=[1.0, 2.0, 3.0]),
            DisturbanceWindow(start=1.5, end=3.0, force=[0.5, 0.0, 0.0])]

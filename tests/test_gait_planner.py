@@ -10,8 +10,8 @@ from drake_gait.bench import BENCH_POSTURE
 from drake_gait.gait_lp import GaitLpSolution
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
+from drake_gait.sim.tactile import contact_in_world
 from drake_gait.systems.gait_planner import FingerGaitPlanner
-from drake_gait.systems.tactile import contact_in_world
 
 TOL = 1e-9
 F_ACT = 0.3  # the gaiting fingertip's normal force: below f_des = 0.5 N

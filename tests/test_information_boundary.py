@@ -75,16 +75,42 @@ def _imports(module: str) -> set[str]:
     return {m for m in found if m.split(".")[0] == "drake_gait" and _source(m)}
 
 
-def test_the_controller_s_code_imports_no_simulation_module(handles):
-    # What the controller systems' modules import, and what those import, short of the schema
-    # (scenario.py holds both sides' sections): never the world nor the object's shapes.
-    todo = {type(s).__module__ for s in handles.diagram.GetSystems()
-            if type(s).__name__ in CONTROLLER_SIDE}
-    seen = set()
+CONTROLLER_MODULES = ["drake_gait.hand", "drake_gait.quality", "drake_gait.gait_lp",
+                      "drake_gait.force_qp", "drake_gait.impedance", "drake_gait.estimation"]
+"""The controller's pure math; its LeafSystems are every module of drake_gait/systems/."""
+
+
+def _controller_side_modules() -> set[str]:
+    systems = PACKAGE_DIR / "systems"
+    return set(CONTROLLER_MODULES) | {
+        f"drake_gait.systems.{f.stem}" for f in systems.glob("*.py") if f.stem != "__init__"}
+
+
+def _reached(modules: set[str]) -> set[str]:
+    """``modules`` and what they import, and what those import, short of the schema
+    (scenario.py holds both sides' sections)."""
+    todo, seen = set(modules), set()
     while todo:
         module = todo.pop()
         seen.add(module)
         todo |= _imports(module) - seen - {"drake_gait.scenario"}
+    return seen
+
+
+def test_the_controller_s_code_imports_no_simulation_module(handles):
+    # Every module the diagram's controller systems come from is on the controller side...
+    used = {type(s).__module__ for s in handles.diagram.GetSystems()
+            if type(s).__name__ in CONTROLLER_SIDE}
+    assert used <= _controller_side_modules()
+    # ...and none of the controller side's code reaches the sim side (nor the metrics, which
+    # read the logged simulation).
+    seen = _reached(_controller_side_modules())
     assert {"drake_gait.systems.manipulation", "drake_gait.force_qp", "drake_gait.quality",
             "drake_gait.hand"} <= seen
-    assert not seen & {"drake_gait.world", "drake_gait.shapes", "drake_gait.metrics"}
+    assert not {m for m in seen if m.startswith("drake_gait.sim.") or m == "drake_gait.sim"
+                or m == "drake_gait.metrics"}
+
+
+def test_the_import_check_sees_a_simulation_import():
+    # The walk above must be able to fail: the diagram's wiring module reaches the sim side.
+    assert "drake_gait.sim.world" in _reached({"drake_gait.diagram"})

@@ -8,7 +8,7 @@ from pydrake.multibody.tree import JointIndex
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel
 from drake_gait.quality import hand_manipulability
 from drake_gait.scenario import ObjectConfig
-from drake_gait.world import fingertip_targets, initial_grasp, solve_fingertip_ik
+from drake_gait.sim.world import fingertip_targets, initial_grasp, solve_fingertip_ik
 
 PAPER_LIMITS_DEG = [(-10, 135), (-45, 45), (-10, 170)]
 

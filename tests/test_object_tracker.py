@@ -12,7 +12,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from drake_gait.impedance import pose_error
 from drake_gait.scenario import SensorConfig
-from drake_gait.systems.object_tracker import ObjectTracker
+from drake_gait.sim.object_tracker import ObjectTracker
 
 X_TRUE = RigidTransform(RollPitchYaw(0.2, -0.1, 0.7), [0.01, -0.02, 0.011])
 

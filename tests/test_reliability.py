@@ -28,8 +28,8 @@ from drake_gait.metrics import (
 )
 from drake_gait.run import OUTPUTS, atomic_write, run_scenario
 from drake_gait.scenario import load_scenario
+from drake_gait.sim.tactile import TactileSensorArray
 from drake_gait.systems import desired_motion as desired_module
-from drake_gait.systems.tactile import TactileSensorArray
 from drake_gait.systems.twist_estimator import TwistEstimator
 
 CYLINDER = SCENARIOS_DIR / "cylinder.yaml"

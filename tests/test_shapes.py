@@ -6,7 +6,7 @@ import pytest
 from pydrake.multibody.tree import CalcSpatialInertia
 
 from drake_gait.scenario import ObjectConfig, ScenarioError, load_scenario
-from drake_gait.shapes import SHAPES, Box, Ellipsoid, Shape
+from drake_gait.sim.shapes import SHAPES, Box, Ellipsoid, Shape
 
 # Each shape at an upright size and a lopsided one.
 SIZED = [("cylinder", [0.03, 0.10]), ("cylinder", [0.045, 0.08]), ("capsule", [0.03, 0.06]),

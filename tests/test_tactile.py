@@ -12,9 +12,9 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_gait.hand import FINGERTIP_RADIUS, HandModel, add_hand
 from drake_gait.scenario import load_scenario
-from drake_gait.systems import tactile
-from drake_gait.systems.tactile import TactileSensorArray, contact_in_world
-from drake_gait.world import add_world, solid_hand
+from drake_gait.sim import tactile
+from drake_gait.sim.tactile import TactileSensorArray, contact_in_world
+from drake_gait.sim.world import add_world, solid_hand
 
 
 @pytest.fixture(scope="module")

@@ -8,11 +8,10 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource
 
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ActuatorConfig, ControllerConfig
+from drake_gait.sim.actuator import ActuatorModel, first_order_lag_pole
 from drake_gait.systems.torque_pid import (
-    ActuatorModel,
     TorqueCommandMux,
     TorquePid,
-    first_order_lag_pole,
 )
 
 H = 0.001  # the plant's step

@@ -8,7 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_gait import PACKAGE_DIR
 from drake_gait.scenario import ObjectConfig, load_scenario
-from drake_gait.world import add_world, lowest_point_depth, object_inertia
+from drake_gait.sim.world import add_world, lowest_point_depth, object_inertia
 
 # Objects across DESIGN §3's range; the grasp must be computed for each, not tabled.
 OBJECTS = [
@@ -117,7 +117,7 @@ def test_lowest_point_depth_of_each_shape_upright_on_its_side_and_tilted():
 
 
 def test_pair_friction_combines_to_the_scenarios():
-    from drake_gait.world import FINGERTIP_FRICTION, pair_friction
+    from drake_gait.sim.world import FINGERTIP_FRICTION, pair_friction
 
     for mu in (0.6, 1.0, 1.2):
         m = pair_friction(mu)
@@ -164,7 +164,7 @@ def test_only_the_sim_side_reads_the_com_offset():
     # DESIGN §1: the controller is not told where the centre of mass is.
     readers = {p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*.py")
                if "com_offset" in p.read_text()}
-    assert readers == {"scenario.py", "world.py"}
+    assert readers == {"scenario.py", "sim/world.py"}
 
 
 def _pushed_up(overrides):

@@ -1,6 +1,6 @@
 """The simulation side (DESIGN §1): hand + free object + pedestal in a MultibodyPlant.
 
-Only this module (with :mod:`drake_gait.shapes`), the sensors and the metrics know the object's
+Only this module (with :mod:`drake_gait.sim.shapes`), the sensors and the metrics know the object's
 true shape, mass and friction.
 The object is a free body under gravity resting on a pedestal at t = 0, its centre at the grasp
 height z = 0 and its lowest point on the pedestal's top; the initial grasp is computed for
