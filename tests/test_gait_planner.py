@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.math import SpatialVelocity
+from reference import contact_in_world
 
 from drake_gait import quality
 from drake_gait.bench import BENCH_POSTURE
 from drake_gait.gait_lp import GaitLpSolution
 from drake_gait.hand import finger_slice
 from drake_gait.scenario import ControllerConfig
-from drake_gait.sim.tactile import contact_in_world
 from drake_gait.systems.gait_planner import FingerGaitPlanner
 
 TOL = 1e-9

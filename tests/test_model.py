@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JointIndex
+from reference import contact_in_world
 
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel
 from drake_gait.quality import hand_manipulability
@@ -107,6 +108,18 @@ def test_jacobian_matches_finite_differences(hand):
         np.testing.assert_allclose(dp[k], J[k][:, i % 3], atol=1e-5)
         for other in set(range(N_FINGERS)) - {k}:
             np.testing.assert_allclose(dp[other], 0.0, atol=1e-9)
+
+
+def test_surface_points_are_the_tactile_inference_from_each_fingertip_frame(hand):
+    rng = np.random.default_rng(2)
+    hand.update(hand.q_mid + rng.uniform(-0.3, 0.3, 12))
+    p_TC = rng.normal(0.0, 0.01, (N_FINGERS, 3))
+    p_TC[3] = 0.0  # no reading: the frame's +x stands in
+    p_WC, n_W = hand.surface_points(p_TC)
+    for k in range(N_FINGERS):
+        expected_p, expected_n = contact_in_world(hand.X_WT(k), p_TC[k])
+        np.testing.assert_allclose(p_WC[k], expected_p, atol=1e-15)
+        np.testing.assert_allclose(n_W[k], expected_n, atol=1e-15)
 
 
 def test_gravity_compensation_holds_a_free_hand(hand):

@@ -9,11 +9,12 @@ from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from reference import contact_in_world
 
 from drake_gait.hand import FINGERTIP_RADIUS, HandModel, add_hand
 from drake_gait.scenario import load_scenario
 from drake_gait.sim import tactile
-from drake_gait.sim.tactile import TactileSensorArray, contact_in_world
+from drake_gait.sim.tactile import TactileSensorArray
 from drake_gait.sim.world import add_world, solid_hand
 
 

@@ -3,8 +3,8 @@
 Each fingertip reports a scalar normal force and *where on the fingertip* the pressure is, in
 the fingertip's own frame T (origin at the sphere's centre). It cannot sense the object: the
 surface normal is inferred from the fingertip's known shape — for a sphere, the line from its
-centre through the contact point — by ``contact_in_world``, on the controller side, with the
-controller's own forward kinematics. That is what lets the controller work without 3-D/6-D
+centre through the contact point — by ``HandModel.surface_points``, on the controller side, with
+the controller's own forward kinematics. That is what lets the controller work without 3-D/6-D
 tactile sensing or the object's shape (DESIGN §1).
 """
 
@@ -23,15 +23,6 @@ from drake_gait.systems.timing import TickTimer
 
 CONTACT_THRESHOLD = 0.05
 """Normal force (N) above which a fingertip reports contact."""
-
-
-def contact_in_world(X_WT: RigidTransform, p_TC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The contact point p_WC and the unit normal n_W pointing from the fingertip into the
-    object, inferred from a tactile reading p_TC and the fingertip's spherical shape."""
-    norm = np.linalg.norm(p_TC)
-    u_T = p_TC / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
-    p_WC = X_WT @ (FINGERTIP_RADIUS * u_T)
-    return p_WC, X_WT.rotation() @ u_T
 
 
 def _moved_along_surface(tx: float, ty: float, tz: float, cos_a: float, sin_a_1: float,
