@@ -1,5 +1,7 @@
 """`drake-gait sweep`: the spec and its errors, deterministic sampling, and small sweeps of 2 s
-runs on a LocalCluster of 2 workers (results, resume, a failed trial)."""
+runs on a LocalCluster of 2 workers (results, resume, a failed trial), and the comparison of two
+sweeps. The sections follow drake_gait/sweep/'s modules; one file, since the results and the
+comparison are tested on the rows of the same small sweep (the ``smoke`` fixture)."""
 
 import csv
 import json
@@ -15,18 +17,10 @@ import pytest
 from drake_gait import PACKAGE_DIR
 from drake_gait.cli import main
 from drake_gait.scenario import load_scenario
-from drake_gait.sweep import (
-    SweepError,
-    classify,
-    columns,
-    format_p,
-    load_spec,
-    make_trials,
-    prepare_dir,
-    run_trial,
-    sign_test,
-    write_results,
-)
+from drake_gait.sweep import SweepError, load_spec, make_trials
+from drake_gait.sweep.compare import format_p, sign_test
+from drake_gait.sweep.results import columns, write_results
+from drake_gait.sweep.running import classify, prepare_dir, run_trial
 
 SWEEPS = PACKAGE_DIR.parent / "sim" / "sweeps"
 SMOKE = SWEEPS / "smoke.yaml"
@@ -46,7 +40,7 @@ def _rows(out) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-# --- the spec -------------------------------------------------------------------------------
+# --- the spec (sweep/spec.py) ---------------------------------------------------------------
 
 
 @pytest.mark.parametrize("body, message", [
@@ -147,7 +141,7 @@ def test_cylinder_noise_spec_is_the_acceptance_cylinder_under_noise():
     assert len(seeds) == spec.trials
 
 
-# --- sampling -------------------------------------------------------------------------------
+# --- sampling (sweep/spec.py) ---------------------------------------------------------------
 
 
 def test_sampling_is_deterministic_reproducible_and_in_range(tmp_path):
@@ -230,7 +224,7 @@ def test_grid_cycles_through_the_product_and_choice_sets_mappings(tmp_path):
             [trial.values["size_scale"] * x for x in chosen["size"]])
 
 
-# --- one trial's outcome --------------------------------------------------------------------
+# --- one trial's outcome (sweep/running.py) -------------------------------------------------
 
 
 def _outcome(code=0, metrics=None, timed_out=False, tail=()):
@@ -277,7 +271,7 @@ def test_a_run_that_rejects_its_input_is_a_failed_trial(tmp_path):
     assert "object.mass" in (tmp_path / "t" / "run.log").read_text()
 
 
-# --- sweeps on a LocalCluster ---------------------------------------------------------------
+# --- sweeps on a LocalCluster (sweep/running.py, sweep/results.py) --------------------------
 
 
 @pytest.fixture(scope="module")
@@ -370,6 +364,39 @@ def test_a_trial_that_times_out_is_recorded_as_failed(tmp_path):
     assert "Success rate 0.0 %" in report and "timed out after 0.5 s" in report
 
 
+def test_sigterm_stops_the_sweep_and_its_trials_and_keeps_it_resumable(tmp_path):
+    """kill (SIGTERM) of the sweep stops it as Ctrl-C does: exit 143, no trial left running,
+    no row for the trials it stopped (they are run again on resume)."""
+    psutil = pytest.importorskip("psutil")
+    out = tmp_path / "sweep"
+    spec = _spec(tmp_path, "overrides: {task.duration: 30.0}\n",
+                 HEAD.replace("trials: 4", "trials: 2"))
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "drake_gait.cli", "sweep", str(spec), "--out", str(out),
+         "--workers", "1"], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (out / "trials" / "0000" / "run.log").exists():  # a trial is running
+            assert time.monotonic() < deadline and sweep.poll() is None
+            time.sleep(0.2)
+        time.sleep(2.0)
+        sweep.send_signal(signal.SIGTERM)
+        _, err = sweep.communicate(timeout=60.0)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 143, err
+    assert "SIGTERM; 0 of 2 trials are in" in err
+    assert _rows(out) == []
+    time.sleep(1.0)
+    left = [p for p in psutil.process_iter(["cmdline"])
+            if str(out) in " ".join(p.info["cmdline"] or [])]
+    assert left == []
+
+
+# --- comparing two sweeps (sweep/compare.py) ------------------------------------------------
+
+
 def test_sign_test_against_hand_worked_binomials():
     assert sign_test(6, 2) == pytest.approx(2 * (1 + 8 + 28) / 2**8)
     assert sign_test(0, 5) == pytest.approx(2 / 2**5)
@@ -402,33 +429,3 @@ def test_compare_pairs_the_same_trials_and_names_what_changed(smoke, tmp_path, c
     (tmp_path / "other.csv").write_text("x,y\n1,2\n")
     assert main(["sweep", "--compare", str(path_a), str(tmp_path / "other.csv")]) == 2
     assert "not a sweep's results.csv" in capsys.readouterr().err
-
-
-def test_sigterm_stops_the_sweep_and_its_trials_and_keeps_it_resumable(tmp_path):
-    """kill (SIGTERM) of the sweep stops it as Ctrl-C does: exit 143, no trial left running,
-    no row for the trials it stopped (they are run again on resume)."""
-    psutil = pytest.importorskip("psutil")
-    out = tmp_path / "sweep"
-    spec = _spec(tmp_path, "overrides: {task.duration: 30.0}\n",
-                 HEAD.replace("trials: 4", "trials: 2"))
-    sweep = subprocess.Popen(
-        [sys.executable, "-m", "drake_gait.cli", "sweep", str(spec), "--out", str(out),
-         "--workers", "1"], stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120.0
-        while not (out / "trials" / "0000" / "run.log").exists():  # a trial is running
-            assert time.monotonic() < deadline and sweep.poll() is None
-            time.sleep(0.2)
-        time.sleep(2.0)
-        sweep.send_signal(signal.SIGTERM)
-        _, err = sweep.communicate(timeout=60.0)
-    finally:
-        if sweep.poll() is None:
-            sweep.kill()
-    assert sweep.returncode == 143, err
-    assert "SIGTERM; 0 of 2 trials are in" in err
-    assert _rows(out) == []
-    time.sleep(1.0)
-    left = [p for p in psutil.process_iter(["cmdline"])
-            if str(out) in " ".join(p.info["cmdline"] or [])]
-    assert left == []

@@ -1,0 +1,458 @@
+"""The sweep spec: reading and checking it, and drawing every trial's overrides from it.
+
+Spec::
+
+    base: ../scenarios/cylinder.yaml   # relative to the spec file
+    trials: 100
+    seed: 7                            # master seed
+    timeout: 300                       # wall seconds per trial
+    overrides: {task.duration: 36.0}   # the same for every trial
+    parameters:                        # name: distribution
+      mass_error: {uniform: [-0.5, 0.5]}
+      object.friction: {choice: [0.6, 1.0]}
+      push.force: {uniform: [0.0, 5.0]}
+      push.start: {uniform: [1.0, 31.0]}
+      push.duration: 5.0
+      seed: {integers: [0, 999999]}
+    success_rotation: 6.283185307179586  # rad (default one full turn)
+    success_position_error: 0.010      # m, the most max_position_error_m may be (default 10 mm)
+    target: 0.95                       # success rate the sweep must reach (exit 1 below)
+    bins: 5                            # bins per numeric parameter in the report
+    heatmap: [mass_error, push.force]
+"""
+
+import contextlib
+import dataclasses as dc
+import itertools
+import math
+import os
+import zlib
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from drake_gait.scenario import Scenario, ScenarioError, load_scenario, parse_yaml, read_utf8
+
+KINDS = ("constant", "uniform", "integers", "choice", "grid")
+"""The distributions a parameter may take: ``{kind: argument}``; a bare value is a constant."""
+PUSH_FIELDS = ("force", "start", "duration", "direction")
+DERIVED = ("mass_error", "size_scale", *(f"push.{f}" for f in PUSH_FIELDS))
+"""Parameters that are not a scenario field themselves but set one or more of them."""
+SPEC_KEYS = ("base", "trials", "seed", "timeout", "overrides", "parameters", "success_rotation",
+             "success_position_error", "target", "bins", "heatmap")
+DEFAULT_HEATMAP = ("mass_error", "push.force")
+
+
+class SweepError(ValueError):
+    """A sweep that cannot be run. One line, naming the spec file and the offending field."""
+
+
+@dc.dataclass(frozen=True)
+class Distribution:
+    """One parameter's distribution: ``kind`` (one of KINDS) over ``args``: (value,) for a
+    constant, (lo, hi) for uniform and integers (both inclusive), the values for choice and
+    grid."""
+
+    kind: str
+    args: tuple
+
+    def numeric(self) -> bool:
+        """Whether the report bins it by value range (rather than by distinct value)."""
+        return self.kind in ("uniform", "integers")
+
+    def varied(self) -> bool:
+        """Whether trials can differ in it (the report bins only these)."""
+        if self.kind == "constant":
+            return False
+        if self.numeric():
+            return self.args[0] != self.args[1]
+        return len({_flow(v) for v in self.args}) > 1
+
+
+@dc.dataclass(frozen=True)
+class SweepSpec:
+    """A parsed, checked sweep spec (see the module docstring)."""
+
+    path: Path
+    base: Path
+    trials: int
+    seed: int
+    timeout: float
+    overrides: dict
+    """Fixed overrides, key.path → value (a mapping value sets each of its keys)."""
+    parameters: dict
+    """Parameter name → Distribution, in the spec's order."""
+    success_rotation: float = 2 * math.pi
+    success_position_error: float = 0.010
+    """m: a success holds the object within this of its desired position after the lift."""
+    target: float = 0.95
+    bins: int = 5
+    heatmap: tuple[str, str] | None = None
+    text: str = ""
+    """The spec file's text: sweep.json keeps it, so that a report can be redrawn without it."""
+
+    def grid(self) -> list[str]:
+        return [name for name, d in self.parameters.items() if d.kind == "grid"]
+
+    def grid_size(self) -> int:
+        return math.prod(len(self.parameters[name].args) for name in self.grid())
+
+
+@dc.dataclass(frozen=True)
+class Trial:
+    """One run of the sweep: its sampled parameter values and the overrides that realise them
+    (``drake-gait run BASE --set ...`` with ``overrides`` redoes it)."""
+
+    id: str
+    index: int
+    values: dict
+    overrides: list[str]
+
+
+# ---------------------------------------------------------------------------------------------
+# The spec.
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Reads and checks the sweep spec at ``path``. Raises SweepError with a one-line message
+    naming the file and the field for every bad input, like :func:`load_scenario`."""
+    path = Path(path)
+    spec = parse_spec(read_utf8(path, SweepError), path)
+    if not spec.base.is_file():
+        raise SweepError(f"{path}: base: no scenario file {spec.base}")
+    return spec
+
+
+def parse_spec(text: str, path: Path) -> SweepSpec:
+    """The spec in ``text`` (read from ``path``, which relative ``base`` paths start from).
+    Checks every field's form; whether the trials make valid scenarios is
+    :func:`check_trials`'s job, since that needs the base scenario."""
+    where = str(path)
+    try:
+        tree = parse_yaml(text, where, where)
+    except ScenarioError as e:
+        raise SweepError(str(e)) from None
+
+    def fail(field, problem):
+        raise SweepError(f"{where}: {field}: {problem}")
+
+    if not isinstance(tree, dict):
+        raise SweepError(f"{where}: expected a mapping with keys {', '.join(SPEC_KEYS)}")
+    for key in tree:
+        if key not in SPEC_KEYS:
+            fail(key, f"unknown key; a sweep spec takes {', '.join(SPEC_KEYS)}")
+    for key in ("base", "trials", "seed", "timeout"):
+        if key not in tree:
+            fail(key, "missing (a sweep spec needs base, trials, seed and timeout)")
+    if not isinstance(tree["base"], str) or not tree["base"].strip():
+        fail("base", f"expected the path of a scenario file, got {_show(tree['base'])}")
+    base = Path(tree["base"])
+    if not base.is_absolute():
+        base = Path(os.path.normpath(path.parent / base))
+    trials = _integer(tree["trials"], "trials", fail, minimum=1)
+    seed = _integer(tree["seed"], "seed", fail, minimum=0)
+    timeout = _number(tree["timeout"], "timeout", fail)
+    if not timeout > 0:
+        fail("timeout", f"must be > 0 (wall seconds per trial), got {timeout:g}")
+    overrides = tree.get("overrides") or {}
+    if not isinstance(overrides, dict):
+        fail("overrides", f"expected a mapping of key.path: value, got {_show(overrides)}")
+    for key in overrides:
+        _check_key(key, f"overrides.{key}", fail)
+    raw = tree.get("parameters") or {}
+    if not isinstance(raw, dict):
+        fail("parameters", f"expected a mapping of name: distribution, got {_show(raw)}")
+    parameters = {}
+    for name, node in raw.items():
+        field = f"parameters.{name}"
+        _check_key(name, field, fail)
+        if name.startswith("push.") and name not in DERIVED:
+            fail(field, f"unknown push field; a push takes {', '.join(PUSH_FIELDS)}")
+        parameters[name] = _distribution(node, field, fail)
+    _check_derived(parameters, fail)
+    if "push.force" in parameters and "push.direction" not in parameters:
+        # A push in a random horizontal direction unless the spec says otherwise.
+        parameters["push.direction"] = Distribution("uniform", (0.0, 2 * math.pi))
+    success_rotation = _number(tree.get("success_rotation", 2 * math.pi), "success_rotation",
+                               fail)
+    success_position_error = _number(tree.get("success_position_error", 0.010),
+                                     "success_position_error", fail)
+    if not success_position_error > 0:
+        fail("success_position_error", f"must be > 0 (m), got {success_position_error:g}")
+    target = _number(tree.get("target", 0.95), "target", fail)
+    if not 0 <= target <= 1:
+        fail("target", f"a success rate in [0, 1], got {target:g}")
+    bins = _integer(tree.get("bins", 5), "bins", fail, minimum=1)
+    heatmap = tree.get("heatmap")
+    if heatmap is None:
+        heatmap = _default_heatmap(parameters)
+    else:
+        if not (isinstance(heatmap, list) and len(heatmap) == 2
+                and all(isinstance(n, str) for n in heatmap)):
+            fail("heatmap", f"expected two parameter names [x, y], got {_show(heatmap)}")
+        for name in heatmap:
+            if name not in parameters or not parameters[name].varied():
+                varied = [n for n, d in parameters.items() if d.varied()]
+                fail("heatmap", f"{name!r} is not a varied parameter; one of {varied}")
+        if heatmap[0] == heatmap[1]:
+            fail("heatmap", f"needs two different parameters, got {heatmap[0]!r} twice")
+        heatmap = tuple(heatmap)
+    spec = SweepSpec(path=path, base=base, trials=trials, seed=seed, timeout=timeout,
+                     overrides=dict(overrides), parameters=parameters,
+                     success_rotation=success_rotation,
+                     success_position_error=success_position_error, target=target, bins=bins,
+                     heatmap=heatmap, text=text)
+    if spec.grid() and trials % spec.grid_size():
+        fail("trials", f"must be a multiple of the grid's {spec.grid_size()} points "
+                       f"({' x '.join(spec.grid())}), got {trials}")
+    return spec
+
+
+def _distribution(node, field, fail) -> Distribution:
+    """A bare value (number, string, list) is a constant; a mapping is a distribution
+    ``{kind: argument}`` (a mapping constant is written ``{constant: {...}}``), so that a
+    misspelt kind is an error rather than a constant."""
+    if not isinstance(node, dict):
+        return Distribution("constant", (node,))
+    if len(node) != 1 or next(iter(node)) not in KINDS:
+        fail(field, f"expected a value or one of {{{': ..., '.join(KINDS)}: ...}}, got "
+                    f"{_show(node)}")
+    kind, arg = next(iter(node.items()))
+    if kind == "constant":
+        return Distribution("constant", (arg,))
+    if kind in ("uniform", "integers"):
+        if not (isinstance(arg, list) and len(arg) == 2):
+            fail(field, f"{kind} takes [lo, hi], got {_show(arg)}")
+        if kind == "uniform":
+            lo, hi = (_number(v, field, fail) for v in arg)
+        else:
+            lo, hi = (_integer(v, field, fail) for v in arg)
+        if lo > hi:
+            fail(field, f"{kind} takes [lo, hi] with lo <= hi, got [{lo:g}, {hi:g}]")
+        return Distribution(kind, (lo, hi))
+    if not (isinstance(arg, list) and arg):
+        fail(field, f"{kind} takes a non-empty list of values, got {_show(arg)}")
+    return Distribution(kind, tuple(arg))
+
+
+def _check_derived(parameters: dict, fail) -> None:
+    """The derived parameters must be numbers, each in its domain, and a push needs its
+    force, start and duration. (A field set both by a derived parameter and by another
+    parameter is caught per trial, by :func:`trial_overrides`.)"""
+    for name in DERIVED:
+        d = parameters.get(name)
+        if d is None:
+            continue
+        for value in d.args:
+            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+                fail(f"parameters.{name}", f"expected numbers, got {_show(value)}")
+            _number(value, f"parameters.{name}", fail)
+    if "mass_error" in parameters:
+        low = min(float(v) for v in parameters["mass_error"].args)
+        if low <= -1:
+            fail("parameters.mass_error", f"must be > -1 (object.mass = belief * (1 + e)), "
+                                          f"got {low:g}")
+    push = [n for n in parameters if n.startswith("push.")]
+    if push:
+        missing = [f"push.{f}" for f in ("force", "start", "duration")
+                   if f"push.{f}" not in parameters]
+        if missing:
+            fail("parameters", f"a push needs push.force, push.start and push.duration "
+                               f"(missing {', '.join(missing)})")
+        d = parameters["push.duration"]
+        if min(float(v) for v in d.args) < 0:
+            fail("parameters.push.duration", "must be >= 0 (s)")
+    if "size_scale" in parameters:
+        if min(float(v) for v in parameters["size_scale"].args) <= 0:
+            fail("parameters.size_scale", "must be > 0 (object.size is multiplied by it)")
+
+
+def _default_heatmap(parameters: dict) -> tuple[str, str] | None:
+    """mass_error × push.force when both vary (the paper's Fig. 9 pair), otherwise the first two
+    varied parameters, otherwise none."""
+    varied = [n for n, d in parameters.items() if d.varied() and n != "seed"]
+    if all(n in varied for n in DEFAULT_HEATMAP):
+        return DEFAULT_HEATMAP
+    return tuple(varied[:2]) if len(varied) >= 2 else None
+
+
+def _check_key(key, field, fail) -> None:
+    parts = key.split(".") if isinstance(key, str) else [None]
+    if not all(isinstance(p, str) and p.isidentifier() for p in parts):
+        fail(field, f"expected a scenario field path like object.friction, got {_show(key)}")
+
+
+def _number(value, field, fail) -> float:
+    """A YAML number (or a string Python reads as one: PyYAML reads ``1e-3`` as a string)."""
+    if not isinstance(value, bool):
+        with contextlib.suppress(TypeError, ValueError):
+            number = float(value)
+            if math.isfinite(number):
+                return number
+    return fail(field, f"expected a finite number, got {_show(value)}")
+
+
+def _integer(value, field, fail, minimum: int | None = None) -> int:
+    number = _number(value, field, fail)
+    if not number.is_integer():
+        fail(field, f"expected a whole number, got {_show(value)}")
+    if minimum is not None and number < minimum:
+        fail(field, f"must be >= {minimum}, got {int(number)}")
+    return int(number)
+
+
+def _show(value) -> str:
+    if value is None:
+        return "nothing (null)"
+    text = _flow(value) if isinstance(value, (dict, list)) else repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+# ---------------------------------------------------------------------------------------------
+# Sampling.
+
+
+def trial_ids(spec: SweepSpec) -> list[str]:
+    width = max(4, len(str(spec.trials - 1)))
+    return [f"{i:0{width}d}" for i in range(spec.trials)]
+
+
+def sample_values(spec: SweepSpec, index: int) -> dict:
+    """Trial ``index``'s parameter values.
+
+    Each (trial, parameter) pair draws from its own stream, seeded by the master seed, the
+    trial's index and the parameter's name: a trial's values do not depend on how many trials
+    there are or in which order they run, and adding or changing one parameter leaves every
+    other parameter's samples as they were. Grid parameters take the points of their product in
+    turn (trial i the point i mod its size), so any prefix of the trials covers the grid
+    evenly. Numbers are rounded to 6 significant digits, so that the value in results.csv is
+    exactly the one that ran.
+    """
+    values = {}
+    grid = spec.grid()
+    point = ()
+    if grid:
+        points = list(itertools.product(*(spec.parameters[n].args for n in grid)))
+        point = points[index % len(points)]
+    for name, d in spec.parameters.items():
+        rng = np.random.default_rng([spec.seed, index, zlib.crc32(name.encode())])
+        if d.kind == "constant":
+            value = d.args[0]
+        elif d.kind == "grid":
+            value = point[grid.index(name)]
+        elif d.kind == "choice":
+            value = d.args[int(rng.integers(len(d.args)))]
+        elif d.kind == "integers":
+            value = int(rng.integers(d.args[0], d.args[1], endpoint=True))
+        else:
+            value = _round(rng.uniform(d.args[0], d.args[1]), 6)
+        values[name] = value
+    return values
+
+
+def trial_overrides(spec: SweepSpec, base: Scenario, values: dict) -> list[str]:
+    """The ``key.path=value`` overrides that realise ``values`` on ``base`` (the base scenario
+    with the spec's fixed overrides): the fixed overrides first, then one or more per parameter.
+
+    mass_error e: object.mass = belief · (1 + e) and controller.object_mass = belief, the mass
+    the base scenario's controller believes (the paper's Fig. 9). size_scale s: object.size
+    times s (after any object.size or object parameter). push.*: a window of push.force N in
+    the horizontal direction push.direction (rad from +x), from push.start for push.duration
+    s, after the base scenario's own disturbance windows.
+    """
+    fields: dict[str, object] = dict(_flatten_all(spec.overrides))
+    owner = {}  # field -> the parameter that set it
+    for name, value in values.items():
+        if name not in DERIVED:
+            for key, item in _flatten(name, value):
+                fields[key], owner[key] = item, name
+
+    def derive(key, value, by):
+        if key in owner:
+            raise SweepError(f"{spec.path}: parameters.{owner[key]}: sets {key}, which {by} "
+                             "sets too")
+        fields[key] = value
+
+    if "mass_error" in values:
+        belief = base.controller.object_mass
+        derive("object.mass", _round(belief * (1 + float(values["mass_error"])), 9),
+               "mass_error")
+        derive("controller.object_mass", _round(belief, 9), "mass_error")
+    if "size_scale" in values:
+        size = fields.get("object.size", base.object.size)
+        fields["object.size"] = [_round(float(values["size_scale"]) * float(x), 9)
+                                 for x in size]
+    if "push.force" in values:
+        force, direction = float(values["push.force"]), float(values["push.direction"])
+        start = float(values["push.start"])
+        end = _round(start + float(values["push.duration"]), 9)
+        windows = [dc.asdict(w) for w in base.disturbance]
+        windows.append({"start": start, "end": end,
+                        "force": [_round(force * math.cos(direction), 9),
+                                  _round(force * math.sin(direction), 9), 0.0]})
+        derive("disturbance", windows, "push.force")
+    return [f"{key}={_flow(value)}" for key, value in fields.items()]
+
+
+def _flatten(key: str, value) -> list[tuple[str, object]]:
+    """A mapping value sets each of its keys (``object: {shape: sphere, size: [0.04]}``), so a
+    choice can pick a shape and its size together."""
+    if not isinstance(value, dict):
+        return [(key, value)]
+    return [pair for sub, item in value.items() for pair in _flatten(f"{key}.{sub}", item)]
+
+
+def _flatten_all(mapping: dict) -> list[tuple[str, object]]:
+    return [pair for key, value in mapping.items() for pair in _flatten(key, value)]
+
+
+def make_trials(spec: SweepSpec) -> list[Trial]:
+    """Every trial of the sweep, with its overrides. Raises SweepError when the fixed overrides,
+    a parameter's range or any trial make a scenario that does not load (see
+    :func:`check_trials`)."""
+    try:
+        base = load_scenario(spec.base, [f"{k}={_flow(v)}"
+                                         for k, v in _flatten_all(spec.overrides)])
+    except ScenarioError as e:
+        raise SweepError(f"{spec.path}: overrides: {e}") from None
+    trials = []
+    for index, trial_id in enumerate(trial_ids(spec)):
+        values = sample_values(spec, index)
+        trials.append(Trial(trial_id, index, values, trial_overrides(spec, base, values)))
+    check_trials(spec, base, trials)
+    return trials
+
+
+def check_trials(spec: SweepSpec, base: Scenario, trials: list[Trial]) -> None:
+    """Loads the scenario at each end of every parameter's range (each value of a choice or
+    grid), the others as in the first trial, and then every trial's (a few ms each): a spec
+    whose ranges reach outside what a scenario accepts (e.g. a mass beyond the hand's range)
+    fails before anything runs, whether or not this many trials happen to sample there."""
+    for name, d in spec.parameters.items():
+        if d.kind == "constant":
+            continue
+        for value in d.args:
+            values = {**trials[0].values, name: value}
+            try:
+                load_scenario(spec.base, trial_overrides(spec, base, values))
+            except ScenarioError as e:
+                raise SweepError(f"{spec.path}: parameters.{name}: at {_flow(value)}: "
+                                 f"{e}") from None
+    for trial in trials:
+        try:
+            load_scenario(spec.base, trial.overrides)
+        except ScenarioError as e:
+            raise SweepError(f"{spec.path}: trial {trial.id}: {e}") from None
+
+
+def _round(x: float, digits: int) -> float:
+    return float(f"{float(x):.{digits}g}")
+
+
+def _flow(value) -> str:
+    """``value`` as one line of YAML, the form ``--set`` and results.csv take."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    text = yaml.safe_dump(value, default_flow_style=True, width=10**6, sort_keys=False).strip()
+    return text.removesuffix("...").strip()
