@@ -29,7 +29,7 @@ def report_only(out: Path) -> int:
         spec = parse_spec(meta["spec_text"], Path(meta["spec"]))
     except (OSError, ValueError, KeyError, TypeError) as e:
         return _bad(f"--report-only {out}: cannot read its sweep.json ({e})")
-    ids = set(meta.get("trial_overrides") or trial_ids(spec))
+    ids = set(trial_ids(spec))
     try:
         rows, _ = read_results(out / "results.csv", columns(spec), ids)
     except SweepError as e:

@@ -5,7 +5,6 @@ import csv
 import dataclasses as dc
 import io
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -259,8 +258,8 @@ def _fixed(text: str, fmt: str = ".3g") -> str:
         return text
 
 
-def write_report(spec: SweepSpec, rows: list[dict], out: Path, stream=sys.stdout) -> dict:
-    """Writes report.md (and heatmap.png) from ``rows`` and prints a short summary."""
+def write_report(spec: SweepSpec, rows: list[dict], out: Path, stream) -> dict:
+    """Writes report.md (and heatmap.png) from ``rows`` and writes a short summary to ``stream``."""
     s = summarise(spec, rows)
     heatmap = out / "heatmap.png"
     if s["heatmap"] is not None:
@@ -269,17 +268,16 @@ def write_report(spec: SweepSpec, rows: list[dict], out: Path, stream=sys.stdout
         heatmap.unlink(missing_ok=True)
     text = format_report(spec, s, out)
     atomic_write(out / "report.md", lambda f: f.write(text.encode()))
-    if stream:
-        verdict = "met" if s["met"] else ("NOT met" if s["complete"] else "not judged")
-        stream.write(f"success rate {100 * s['rate']:.1f} % ({s['successes']} of "
-                     f"{s['recorded']} trials of {s['trials']}; {len(s['failed'])} failed to "
-                     f"run); target {100 * spec.target:.0f} %: {verdict}\n")
-        for r in s["lowest_rotation"][:3]:
-            drop = f", dropped at {_fixed(r['drop_time_s'], '.1f')} s" if r["drop_time_s"] else ""
-            stream.write(f"  worst: trial {r['trial']} rotation {_fixed(r['rotation_rad'])} rad"
-                         f"{drop}  {out / r['run_dir']}\n")
-        for r in s["failed"][:3]:
-            stream.write(f"  failed: trial {r['trial']}: {r['reason']}  {out / r['run_dir']}\n")
-        written = ["results.csv", "report.md"] + (["heatmap.png"] if s["heatmap"] else [])
-        stream.write(f"sweep outputs in {out}/: {' '.join(written)} trials/\n")
+    verdict = "met" if s["met"] else ("NOT met" if s["complete"] else "not judged")
+    stream.write(f"success rate {100 * s['rate']:.1f} % ({s['successes']} of "
+                 f"{s['recorded']} trials of {s['trials']}; {len(s['failed'])} failed to "
+                 f"run); target {100 * spec.target:.0f} %: {verdict}\n")
+    for r in s["lowest_rotation"][:3]:
+        drop = f", dropped at {_fixed(r['drop_time_s'], '.1f')} s" if r["drop_time_s"] else ""
+        stream.write(f"  worst: trial {r['trial']} rotation {_fixed(r['rotation_rad'])} rad"
+                     f"{drop}  {out / r['run_dir']}\n")
+    for r in s["failed"][:3]:
+        stream.write(f"  failed: trial {r['trial']}: {r['reason']}  {out / r['run_dir']}\n")
+    written = ["results.csv", "report.md"] + (["heatmap.png"] if s["heatmap"] else [])
+    stream.write(f"sweep outputs in {out}/: {' '.join(written)} trials/\n")
     return s

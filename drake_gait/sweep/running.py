@@ -36,10 +36,10 @@ _RUNNING: dict[int, subprocess.Popen] = {}
 """On a worker: the trial processes it runs now, by pid (for :func:`stop_trials`)."""
 
 
-def stop_trials() -> int:
-    """Sends SIGTERM to every trial process of this worker and returns how many. The client
-    runs it on every worker (``Client.run``) when the sweep is interrupted: a trial then writes
-    its outputs so far and exits at once, instead of running on after the sweep has stopped."""
+def stop_trials() -> None:
+    """Sends SIGTERM to every trial process of this worker. The client runs it on every worker
+    (``Client.run``) when the sweep is interrupted: a trial then writes its outputs so far and
+    exits at once, instead of running on after the sweep has stopped."""
     procs = list(_RUNNING.values())
     for proc in procs:
         with contextlib.suppress(OSError):
@@ -249,8 +249,6 @@ class _Progress:
             self.done += 1
             self.successes += row["success"] == "True"
             self.failures += row["status"] == "failed"
-        if not self.stream:
-            return
         elapsed = time.perf_counter() - self._start
         ran = self.done - self._start_done
         eta = "—" if not ran else _duration(elapsed / ran * (self.total - self.done))
@@ -263,7 +261,7 @@ class _Progress:
         self.stream.flush()
 
     def close(self) -> None:
-        if self.stream and self.stream.isatty():
+        if self.stream.isatty():
             self.stream.write("\n")
 
 
@@ -295,8 +293,7 @@ def _duration(seconds: float) -> str:
 
 
 def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
-              scheduler: str | None = None, workers: int = 2,
-              progress=sys.stderr) -> list[dict]:
+              scheduler: str | None, workers: int, progress) -> list[dict]:
     """Runs the trials not in ``done`` on dask (a LocalCluster of ``workers`` one-thread
     processes, or the scheduler at ``scheduler``) and appends each one's row to results.csv as
     it finishes; returns every row. A KeyboardInterrupt cancels what has not finished and
@@ -311,8 +308,7 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
                     sum(r["success"] == "True" for r in done),
                     sum(r["status"] == "failed" for r in done))
     if not todo:
-        if progress:
-            progress.write(f"  sweep: all {len(trials)} trials are already in {path}\n")
+        progress.write(f"  sweep: all {len(trials)} trials are already in {path}\n")
         return rows
     base, root = str(spec.base.resolve()), out.resolve() / "trials"
     with contextlib.ExitStack() as stack:
@@ -330,10 +326,9 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
                     # Its dashboard on a free port: two sweeps at once must not collide.
                     dashboard_address=":0", silence_logs=logging.ERROR))
             client = stack.enter_context(Client(cluster))
-        if progress:
-            where = scheduler or f"a local cluster of {workers} workers"
-            progress.write(f"  sweep: {len(todo)} trials to run on {where} "
-                           f"({len(done)} already in {path})\n")
+        where = scheduler or f"a local cluster of {workers} workers"
+        progress.write(f"  sweep: {len(todo)} trials to run on {where} "
+                       f"({len(done)} already in {path})\n")
         bar.update()
         futures = {}
         for trial in todo:

@@ -83,13 +83,13 @@ class SweepSpec:
     """Fixed overrides, key.path → value (a mapping value sets each of its keys)."""
     parameters: dict
     """Parameter name → Distribution, in the spec's order."""
-    success_rotation: float = 2 * math.pi
-    success_position_error: float = 0.010
+    success_rotation: float
+    success_position_error: float
     """m: a success holds the object within this of its desired position after the lift."""
-    target: float = 0.95
-    bins: int = 5
-    heatmap: tuple[str, str] | None = None
-    text: str = ""
+    target: float
+    bins: int
+    heatmap: tuple[str, str] | None
+    text: str
     """The spec file's text: sweep.json keeps it, so that a report can be redrawn without it."""
 
     def grid(self) -> list[str]:
@@ -105,7 +105,6 @@ class Trial:
     (``drake-gait run BASE --set ...`` with ``overrides`` redoes it)."""
 
     id: str
-    index: int
     values: dict
     overrides: list[str]
 
@@ -419,7 +418,7 @@ def make_trials(spec: SweepSpec) -> list[Trial]:
     trials = []
     for index, trial_id in enumerate(trial_ids(spec)):
         values = sample_values(spec, index)
-        trials.append(Trial(trial_id, index, values, trial_overrides(spec, base, values)))
+        trials.append(Trial(trial_id, values, trial_overrides(spec, base, values)))
     check_trials(spec, base, trials)
     return trials
 
