@@ -129,7 +129,7 @@ def report(run_dir: Path) -> list[Path]:
         written.append(plot_disturbance(log, scenario.disturbance, scenario.object.mass,
                                         scenario.controller.object_mass,
                                         run_dir / "disturbance.png"))
-    lines = [f"# drake-gait run: {run_dir}", "",
+    lines = [f"# drake-gait run: {run_dir.name}", "",
              "| quantity | paper (§6.3) | this run |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in paper_table(metrics, log, hand)]
     lines += ["", "Figures: " + ", ".join(f"![{p.stem}]({p.name})" for p in written), ""]

@@ -229,6 +229,7 @@ def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_
     out, _ = short_run
     assert main(["report", str(out)]) == 0
     table = (out / "report.md").read_text()
+    assert str(out.parent) not in table  # the report names its run, not where it lies
     metrics = json.loads((out / "metrics.json").read_text())
     assert "| max position error after the lift | 0.005 m (Fig. 7) | " \
            f"{metrics['max_position_error_m']:.4f} m |" in table

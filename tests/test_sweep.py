@@ -314,6 +314,7 @@ def test_smoke_sweep_writes_a_row_a_run_and_a_report_per_trial(smoke, capsys):
     assert code == (0 if rate >= spec.target else 1)
     report = (out / "report.md").read_text()
     assert f"Success rate {100 * rate:.1f} %" in report
+    assert str(spec.base.parent) not in report and str(out) not in report  # relative paths only
     assert "max position error after the lift <= 10.0 mm" in report
     assert "### mass_error" in report and "### push.force" in report and "trials/0000" in report
     assert (out / "heatmap.png").stat().st_size > 5_000

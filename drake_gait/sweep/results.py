@@ -200,7 +200,7 @@ def format_report(spec: SweepSpec, s: dict, out: Path) -> str:
     verdict = ("met" if s["met"] else "NOT met" if s["complete"] else
                f"not judged: only {s['recorded']} of {s['trials']} trials recorded")
     lines = [f"# Sweep: {spec.path.name}", "",
-             f"Base scenario `{spec.base}`; {spec.trials} trials (master seed {spec.seed}); "
+             f"Base scenario `{spec.base.name}`; {spec.trials} trials (master seed {spec.seed}); "
              f"success = not dropped, rotation >= {spec.success_rotation:.3f} rad and max "
              f"position error after the lift <= {1e3 * spec.success_position_error:.1f} mm.", "",
              f"**Success rate {100 * s['rate']:.1f} %** ({s['successes']} of {s['recorded']} "
