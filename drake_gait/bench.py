@@ -45,8 +45,6 @@ DEFAULT_DURATION = 10.0
 """Simulated seconds of the closed-loop benchmark."""
 CHUNK = 0.5
 """Simulated seconds each simulator advances before the other takes its turn."""
-MASS = 0.5
-"""The object mass of the micro-benchmarks (kg), the paper's."""
 
 
 def tactile_toward_axis(hand: HandModel, q: np.ndarray) -> np.ndarray:
@@ -122,7 +120,8 @@ def micro_benchmarks(n: int = 2000) -> dict:
 
     # FingerGaitPlanner, finger 0 gaiting, mid-gait, while the object turns.
     omega = np.array([0.0, 0.0, 0.2])
-    planner = FingerGaitPlanner(hand, config)
+    planner = FingerGaitPlanner(hand, config.quality, config.gait_lp, config.gait_law,
+                                config.period)
     context, state = _fixed_context(planner, q, in_contact=np.ones(N_FINGERS),
                                     normal_force=[0.4, 1.5, 1.5, 1.5], p_TC=p_TC,
                                     breaking_finger=[0.0],
@@ -139,20 +138,22 @@ def micro_benchmarks(n: int = 2000) -> dict:
     p_W, n_W = contact_points(hand, p_TC, np.ones(N_FINGERS))
     s = finger_slice(0)
     J = hand.jacobian(0, p_TC[:3])
-    p_aim = quality.turned_back(p_W[1:], p_W.mean(axis=0), omega, config.turn_lead_time)
+    weights, bounds = config.quality, config.gait_lp
+    p_aim = quality.turned_back(p_W[1:], p_W.mean(axis=0), omega, weights.turn_lead_time)
     g = quality.quality_rate_gradient(
         p_aim, p_W[0], J, q[s], hand.q_min[s], hand.q_max[s],
-        quality.default_q_thres(hand.q_min[s], hand.q_max[s]), config.w1, config.w2)
+        quality.default_q_thres(hand.q_min[s], hand.q_max[s]), weights.w1, weights.w2)
     a = J.T @ n_W[0]
     qdot_prev = planner.memory(context)["qdot_prev"]
     lp = GaitLp()
     prev = [qdot_prev]
     results["lp_solve"] = _time_each(
         n, lambda i: prev.__setitem__(0, qdot_prev + rng.normal(0.0, 1e-6, 3)),
-        lambda: lp.solve(g, a, prev[0], -config.qdot_max, config.qdot_max, config.sigma))
+        lambda: lp.solve(g, a, prev[0], -bounds.qdot_max, bounds.qdot_max, bounds.sigma,
+                         bounds.sigma_brake))
 
     # GraspQualityAnalyzer, all four holding (the choice of I_b runs every tick).
-    analyzer = GraspQualityAnalyzer(hand, config)
+    analyzer = GraspQualityAnalyzer(hand, config.quality, config.period, config.gaits)
     context, state = _fixed_context(analyzer, q, in_contact=np.ones(N_FINGERS),
                                     normal_force=np.full(N_FINGERS, 1.5), p_TC=p_TC,
                                     quality_rate=[np.nan])
@@ -160,7 +161,9 @@ def micro_benchmarks(n: int = 2000) -> dict:
         n, state, q, rng, lambda: analyzer.EvalUniquePeriodicDiscreteUpdate(context))
 
     # ManipulationController, all four holding the object at its desired pose while it turns.
-    manipulation = ManipulationController(hand, config, MASS)
+    mass = config.object_mass
+    manipulation = ManipulationController(hand, config.impedance, config.force_qp, mass,
+                                          config.period, config.gait_law.normal_force)
     context, state = _fixed_context(
         manipulation, q, in_contact=np.ones(N_FINGERS), p_TC=p_TC, breaking_finger=[-1.0],
         X_WO=RigidTransform(), X_WOd=RigidTransform(), V_WO=SpatialVelocity.Zero(),
@@ -172,15 +175,15 @@ def micro_benchmarks(n: int = 2000) -> dict:
     results["manipulation_tick"] = _time_jittered(n, state, q, rng, lambda: tau.Eval(context))
 
     # The QP (12) of that tick alone, f_prev its previous solution.
-    qp = ContactForceQp(N_FINGERS, config.pyramid_edges, config.alpha)
-    F_des = np.array([0.0, 0.0, MASS * 9.81, 0.0, 0.0, -0.05])
+    qp = ContactForceQp(config.force_qp, N_FINGERS)
+    F_des = np.array([0.0, 0.0, mass * 9.81, 0.0, 0.0, -0.05])
     active = np.ones(N_FINGERS, dtype=bool)
     f_prev = manipulation.GetOutputPort("f").Eval(context).reshape(N_FINGERS, 3).copy()
     wrench = [F_des]
     results["qp_solve"] = _time_each(
         n, lambda i: wrench.__setitem__(0, F_des + rng.normal(0.0, 1e-3, 6)),
-        lambda: qp.solve(wrench[0], p_W, n_W, np.zeros(3), config.friction, active,
-                         f_min=config.min_normal_force, f_prev=f_prev))
+        lambda: qp.solve(wrench[0], p_W, n_W, np.zeros(3), config.force_qp.friction, active,
+                         f_min=config.force_qp.min_normal_force, f_prev=f_prev))
     return results
 
 

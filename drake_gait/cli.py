@@ -11,7 +11,7 @@ import signal
 import sys
 from pathlib import Path
 
-from drake_gait.scenario import ScenarioError, load_scenario
+from drake_gait.scenario import PRESETS, ScenarioError, load_scenario
 
 EXIT_BAD_INPUT = 2
 
@@ -48,6 +48,10 @@ def main(argv=None) -> int:
     run.add_argument("--out", type=Path, required=True, help="output directory")
     run.add_argument("--set", dest="overrides", action="append", default=[],
                      metavar="KEY.PATH=VALUE", help="override one scenario field (repeatable)")
+    run.add_argument("--preset", choices=sorted(PRESETS),
+                     help="start from a named set of values, under the scenario's own and "
+                          "--set's (paper: §6.2's values, every extension off); the same as "
+                          "--set preset=NAME")
     run.add_argument("--meshcat", action="store_true",
                      help="serve live Meshcat while the run goes (on localhost by default)")
     run.add_argument("--meshcat-host", type=_host, default=None, metavar="HOST",
@@ -134,7 +138,8 @@ def _bad(message: str) -> int:
 
 def _run(args) -> int:
     try:
-        scenario = load_scenario(args.scenario, args.overrides)
+        preset = [f"preset={args.preset}"] if args.preset else []
+        scenario = load_scenario(args.scenario, [*preset, *args.overrides])
     except ScenarioError as e:
         return _bad(str(e))
     created = not args.out.exists()

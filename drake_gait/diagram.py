@@ -27,7 +27,7 @@ from drake_gait.systems.desired_motion import DesiredObjectMotion
 from drake_gait.systems.disturbance import ObjectDisturbance
 from drake_gait.systems.gait_indicator import GaitIndicator
 from drake_gait.systems.gait_planner import FingerGaitPlanner
-from drake_gait.systems.grasp_hold import GraspHoldReference
+from drake_gait.systems.grasp_hold import HOLD_SQUEEZE, HOLD_STIFFNESS, GraspHoldReference
 from drake_gait.systems.manipulation import ManipulationController
 from drake_gait.systems.object_tracker import ObjectTracker
 from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer
@@ -60,7 +60,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     builder = DiagramBuilder()
     c = scenario.controller
     hold = controller == "hold"
-    gains = PdControllerGains(p=c.hold_stiffness, d=c.hold_stiffness / 20) if hold else None
+    gains = PdControllerGains(p=HOLD_STIFFNESS, d=HOLD_STIFFNESS / 20) if hold else None
     world = add_world(builder, scenario, hold_gains=gains)
     plant = world.plant
 
@@ -121,16 +121,16 @@ def _wire_paper(builder, scenario, world, tactile, desired, logged, timer):
     estimator = builder.AddSystem(TwistEstimator(hand, c.period, c.pose_filter_gain, timer))
     builder.Connect(tracker.GetOutputPort("pose"), estimator.GetInputPort("pose"))
     builder.Connect(estimator.GetOutputPort("X_WO"), desired.GetInputPort("X_WO"))
-    analyzer = builder.AddSystem(GraspQualityAnalyzer(hand, c, timer, gaits=c.gaits))
-    planner = builder.AddSystem(FingerGaitPlanner(hand, c, timer))
-    manipulation = builder.AddSystem(
-        ManipulationController(hand, c, scenario.controller.object_mass, timer))
+    analyzer = builder.AddSystem(
+        GraspQualityAnalyzer(hand, c.quality, c.period, c.gaits, timer))
+    planner = builder.AddSystem(
+        FingerGaitPlanner(hand, c.quality, c.gait_lp, c.gait_law, c.period, timer))
+    manipulation = builder.AddSystem(ManipulationController(
+        hand, c.impedance, c.force_qp, c.object_mass, c.period, c.gait_law.normal_force, timer))
     mux = builder.AddSystem(TorqueCommandMux(c.period, timer))
     h = plant.time_step()
-    pid = builder.AddSystem(TorquePid(12, c.torque_kp, c.torque_ki, c.torque_kd, h))
-    a = scenario.actuator
-    actuator = builder.AddSystem(
-        ActuatorModel(12, a.time_constant, h, a.torque_sensor_noise, scenario.seed))
+    pid = builder.AddSystem(TorquePid(c.torque_loop, h))
+    actuator = builder.AddSystem(ActuatorModel(scenario.actuator, h, scenario.seed))
 
     hand_state = plant.get_state_output_port(world.hand)
     for system in (analyzer, planner, manipulation, estimator):
@@ -176,13 +176,13 @@ def _wire_hold(builder, scenario, world, desired, logged):
     """The interim grasp-and-hold: implicit PD towards a squeeze posture lifted on the task's
     profile. Its postures and the desired motion's start come from the sim side, so it is a
     baseline only, with no Python in the loop (the benchmark's plant alone)."""
-    plant, c = world.plant, scenario.controller
+    plant = world.plant
     start = builder.AddSystem(ConstantValueSource(AbstractValue.Make(world.X_WO0)))
     builder.Connect(start.get_output_port(), desired.GetInputPort("X_WO"))
     hand = HandModel()
     X_WO1 = RigidTransform([0.0, 0.0, scenario.task.lift]) @ world.X_WO0
     q_rest, q_lifted = (
-        solve_fingertip_ik(hand, fingertip_targets(scenario.object, X, hand, c.hold_squeeze),
+        solve_fingertip_ik(hand, fingertip_targets(scenario.object, X, hand, HOLD_SQUEEZE),
                            world.q0)
         for X in (world.X_WO0, X_WO1)
     )

@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import daqp
 import numpy as np
+
+from drake_gait.scenario import ForceQpConfig
 
 __all__ = [
     "ContactForceQp",
@@ -108,7 +109,7 @@ def _pyramid_edges(n_W, mu: float, n_edges: int) -> list:
     ]
 
 
-def friction_pyramid(n_W: np.ndarray, mu: float, n_edges: int = 4) -> np.ndarray:
+def friction_pyramid(n_W: np.ndarray, mu: float, n_edges: int) -> np.ndarray:
     """B_i of (12d): the (3, n_edges) unit edges of a pyramid inscribed in the cone.
 
     The Coulomb cone ``{f : ‖f - (n·f) n‖ <= mu n·f}`` about the unit inward
@@ -252,6 +253,10 @@ class ContactForceQp:
     from an empty active set (a warm start from the previous one was measured to save 2 %),
     and the workspace's data are scratch, overwritten by every solve.
 
+    ``config`` is the scenario's ``controller.force_qp``: its ``alpha`` and ``pyramid_edges``
+    shape the QP and are fixed here; μ and ``f_min`` are arguments of each solve (the
+    ManipulationController passes the section's ``friction`` and ``min_normal_force``).
+
     ``solver_options``: DAQP settings (a dict, e.g. ``{"iter_limit": 100}``) overriding
     DAQP's defaults (``daqp.Model().settings``), which are used as they are: a primal
     tolerance of 1e-9 instead of 1e-6 gave the same f* (active rows are met exactly) and made
@@ -261,11 +266,11 @@ class ContactForceQp:
 
     def __init__(
         self,
+        config: ForceQpConfig,
         n_contacts: int = 4,
-        n_edges: int = 4,
-        alpha: Sequence[float] = (0.01, 0.01, 1000.0),
         solver_options: dict | None = None,
     ):
+        alpha, n_edges = config.alpha, config.pyramid_edges
         if len(alpha) != 3 or any(not (np.isfinite(a) and a >= 0) for a in alpha):
             raise ValueError(f"alpha must be three finite nonnegative weights, got {alpha}")
         if n_contacts < 1 or n_edges < 3:
@@ -421,7 +426,7 @@ class ContactForceQp:
         p_WO: np.ndarray,
         mu: float | np.ndarray,
         active: np.ndarray,
-        f_min: float = 0.0,
+        f_min: float,
         f_prev: np.ndarray | None = None,
         f_max: np.ndarray | None = None,
     ) -> ForceQpSolution:

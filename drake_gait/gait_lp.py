@@ -110,9 +110,10 @@ class GaitLp:
         """The program, for inspection; its structure never changes after construction."""
         return self._prog
 
-    def solve(self, g, a, qdot_prev, qdot_min=-1.0, qdot_max=1.0, sigma=0.002,
-              clearance=None, sigma_brake=0.0) -> GaitLpSolution:
-        """Solves LP (8) for this tick.
+    def solve(self, g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake,
+              clearance=None) -> GaitLpSolution:
+        """Solves LP (8) for this tick, with the bounds the planner passes (the scenario's
+        ``controller.gait_lp``).
 
         Args:
             g: (3,) Qdot = g . qdot, from quality.quality_rate_gradient (eq. (7)).

@@ -21,7 +21,8 @@ this is the opposite of Drake's ``SpatialForce``/``SpatialVelocity`` order.
 
 The module is pure functions only (:func:`pose_error`, :func:`velocity_error`,
 :func:`yaw_error`, :func:`saturate_error`, :func:`integrate_error` and
-:func:`impedance_wrench`);
+:func:`impedance_wrench`), over the gains of the scenario's ``controller.impedance``
+(:class:`ImpedanceGains`, which has no values of its own);
 ``mass`` is always the object mass the controller BELIEVES (the scenario's
 ``controller.object_mass``), never the simulated one. The caller owns ``∫e dt``:
 a LeafSystem keeps the integral in its own discrete state and calls the pure
@@ -32,11 +33,12 @@ integrate twice.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
+
+from drake_gait.scenario import ImpedanceConfig
 
 __all__ = [
     "ImpedanceGains",
@@ -49,73 +51,32 @@ __all__ = [
 ]
 
 
-def _paper_vector(scale: float, values: tuple[float, ...]) -> np.ndarray:
-    return scale * np.array(values, dtype=float)
-
-
-@dataclass(frozen=True, eq=False)
 class ImpedanceGains:
-    """Diagonal impedance gains of eq. (11), in the paper's order (force first).
+    """The diagonal gains of eq. (11) and their limits (a scenario's ``controller.impedance``,
+    :class:`~drake_gait.scenario.ImpedanceConfig`, whose fields say what each is), as read-only
+    (6,) arrays in the paper's order (force first): ``K``, ``B``, ``I``, ``integral_limit``
+    (the anti-windup clamp on the integral *wrench*, ``|I^d ∫e|``, per component) and
+    ``error_limit`` (the pose error is saturated at this (m, rad) before the law sees it, so a
+    command the hand cannot follow asks for a bounded wrench: :func:`saturate_error`)."""
 
-    Defaults are §6.2: ``K^d = 50 diag(1, 1, 1, 0.2, 0.2, 0.05)``,
-    ``B^d = 5 diag(1, 1, 1, 0.02, 0.02, 0.005)``,
-    ``I^d = 50 diag(1, 1, 1, 0.02, 0.02, 0.005)``.
-
-    ``integral_limit`` is the anti-windup clamp on the integral *wrench*:
-    ``|I^d ∫e|`` is kept at or below it, per component. The defaults are
-    3 N for the force rows, which covers a mass belief that is off by
-    ±0.3 kg (±2.9 N of weight; the paper's objects are ~0.5 kg) or a steady 2 N
-    push, and 0.05 N·m for the torque rows, about the tilt torque of a 0.5 kg
-    object whose centre of mass is 1 cm off its tracked origin, and roughly half
-    of what four fingertips at a 3 cm radius can hold by friction. Larger
-    limits let the integral wind up to wrenches the grasp cannot deliver (e.g.
-    while a finger is being relocated), which then overshoots.
-
-    Equality is identity (``eq=False``): element-wise array comparison has no
-    single truth value.
-    """
-
-    K: np.ndarray = field(default_factory=lambda: _paper_vector(50.0, (1, 1, 1, 0.2, 0.2, 0.05)))
-    B: np.ndarray = field(default_factory=lambda: _paper_vector(5.0, (1, 1, 1, 0.02, 0.02, 0.005)))
-    I: np.ndarray = field(  # noqa: E741 -- the paper's name for the integral gain
-        default_factory=lambda: _paper_vector(50.0, (1, 1, 1, 0.02, 0.02, 0.005))
-    )
-    integral_limit: np.ndarray = field(
-        default_factory=lambda: np.array([3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
-    )
-    error_limit: np.ndarray = field(
-        default_factory=lambda: np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
-    )
-    """The pose error is saturated at this (m, rad) before the law sees it, so a command the
-    hand cannot follow (a stalled rotation) asks for a bounded wrench, not an ever larger one
-    (the yaw on SO(3): :func:`saturate_error`)."""
-
-    def __post_init__(self):
+    def __init__(self, config: ImpedanceConfig):
         for name in ("K", "B", "I", "integral_limit", "error_limit"):
-            value = np.array(getattr(self, name), dtype=float).reshape(-1)
+            value = np.array(getattr(config, name), dtype=float).reshape(-1)
             if value.shape != (6,):
                 raise ValueError(f"ImpedanceGains.{name} must have 6 entries, got {value.size}")
             if not np.all(np.isfinite(value)) or np.any(value < 0):
                 raise ValueError(f"ImpedanceGains.{name} must be finite and >= 0, got {value}")
-            # Frozen means the arrays must not be mutable through the instance either.
+            # Read-only: the gains must not change through the instance either.
             value.flags.writeable = False
-            object.__setattr__(self, name, value)
+            setattr(self, name, value)
         # Per-tick constants of the functions below, derived once, as float lists: they run
         # every control tick on 6-vectors, where each numpy call costs several µs in the loop.
         bound = np.zeros(6)
         has_gain = self.I > 0
         bound[has_gain] = self.integral_limit[has_gain] / self.I[has_gain]
-        for name, value in (("_integral_bound", bound.tolist()), ("_K", self.K.tolist()),
-                            ("_B", self.B.tolist()), ("_I", self.I.tolist()),
-                            ("_error_bound", self.error_limit.tolist())):
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def from_config(cls, config) -> ImpedanceGains:
-        """The gains of a scenario's ``controller:`` section (a ``ControllerConfig``: its
-        ``K``, ``B``, ``I`` and ``integral_limit`` lists, in the paper's order)."""
-        return cls(K=config.K, B=config.B, I=config.I, integral_limit=config.integral_limit,
-                   error_limit=config.error_limit)
+        self._integral_bound = bound.tolist()
+        self._K, self._B, self._I = self.K.tolist(), self.B.tolist(), self.I.tolist()
+        self._error_bound = self.error_limit.tolist()
 
 
 def saturate_error(e: np.ndarray, gains: ImpedanceGains, yaw: float) -> np.ndarray:

@@ -4,7 +4,7 @@ import numpy as np
 
 from drake_gait import quality
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import QualityConfig
 from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.tactile import CONTACT_THRESHOLD
 
@@ -136,15 +136,16 @@ def gait_count(breaking_finger: np.ndarray) -> int:
     return len(finished_gait_windows(breaking_finger))
 
 
-def measured_quality(log: dict, hand: HandModel, config: ControllerConfig) -> np.ndarray:
+def measured_quality(log: dict, hand: HandModel, config: QualityConfig) -> np.ndarray:
     """[Q_h, Q_o, Q] (N, 3) of eqs. (1)–(3) at every logged sample, recomputed after the run
     from the logged state alone: the joint angles ``q``, the tactile contact locations ``p_TC``
     and, for which fingertips touch, ``normal_force`` against the tactile threshold.
 
     The breaking finger I_b of Q_o is the logged ``breaking_finger`` while one gaits and at the
     sample just before its gait (when all four still hold: :func:`quality_gains` measures each
-    gait from there), else §3's choice (``quality.choose_breaking_finger`` with ``config``'s
-    weights and normal gap; the analyzer's ``gait_rest`` memory is not replayed). Where the
+    gait from there), else §3's choice (``quality.choose_breaking_finger`` with the weights and
+    normal gap of ``config``, the scenario's ``controller.quality``; the analyzer's
+    ``gait_rest`` memory is not replayed). Where the
     analyzer's logged ``quality`` is what the controller acted on, this is what the grasp was,
     sample by sample, so a gait's net change of Q can be read from it. ``hand`` is the hand's model
     (``update`` is called on it); a sample with a non-finite input gives NaN.

@@ -271,8 +271,8 @@ def remaining_grasp_quality(p_static) -> float:
     return _triangle(_rows(p_static, 3)).two_area
 
 
-def overall_quality(Q_o, Q_h, w1=0.99, w2=0.01) -> float:
-    """Q of eq. (3): w1 Q_o + w2 Q_h (w1, w2 the paper's §6.2 weights by default)."""
+def overall_quality(Q_o, Q_h, w1, w2) -> float:
+    """Q of eq. (3): w1 Q_o + w2 Q_h (w1, w2 the scenario's ``controller.quality``)."""
     return float(w1 * Q_o + w2 * Q_h)
 
 
@@ -314,7 +314,7 @@ def _limit_weight(q, q_min, q_max, q_mid, q_range, q_thres) -> float:
 
 
 def quality_rate_gradient(
-    p_static, p_free, J_free, q_f, q_min_f, q_max_f, q_thres_f, w1=0.99, w2=0.01
+    p_static, p_free, J_free, q_f, q_min_f, q_max_f, q_thres_f, w1, w2
 ) -> np.ndarray:
     """g (3,) with Qdot = g . qdot_Ib, the objective of LP (8a) as written in eq. (7).
 
@@ -338,9 +338,8 @@ def quality_rate_gradient(
     return np.array(g)
 
 
-def choose_breaking_finger(
-    q, q_min, q_max, p_W, w1=0.99, w2=0.01, exclude=(), n_W=None, max_normal_gap=0.0
-) -> int:
+def choose_breaking_finger(q, q_min, q_max, p_W, w1, w2, max_normal_gap, n_W=None,
+                           exclude=()) -> int:
     """The finger I_b that should break contact next, by §3's rule.
 
     Finger k scores w1 * remaining_grasp_quality(the other three contacts)
@@ -351,12 +350,14 @@ def choose_breaking_finger(
     Args:
         q, q_min, q_max: (4, 3) joint angles and limits (limits may broadcast).
         p_W: (4, 3) row k is finger k's contact point p_WC.
-        exclude: fingers that may not be chosen (the analyzer's rest rule; empty is §3's rule).
-        n_W, max_normal_gap: with (4, 3) inward contact normals and a gap > 0 (rad), only the
+        w1, w2: eq. (3)'s weights.
+        max_normal_gap, n_W: with a gap > 0 (rad) and (4, 3) inward contact normals, only the
             fingers whose remaining three contacts have a :func:`normal_gap` of at most
             ``max_normal_gap`` are candidates (or, when none has, the one of the smallest gap):
             an extension, since an area says nothing of whether the three can squeeze the
-            object between them (three contacts on one half of it have a large triangle).
+            object between them (three contacts on one half of it have a large triangle); 0
+            is §3's rule.
+        exclude: fingers that may not be chosen (the analyzer's rest rule; empty is §3's rule).
 
     §3's other rule, "a finger that is already free continues its gait", needs state and
     belongs to the grasp-quality analyzer system; this function is only the choice among four

@@ -238,7 +238,7 @@ def _finish(scenario, out, handles, root, monitor, meshcat, wall_start, stopped,
     log = collect_log(handles, root)
     wall = time.perf_counter() - wall_start
     # After the wall time: measuring Q afterwards (~0.4 ms a sample) is not the simulation's.
-    log["quality_measured"] = measured_quality(log, HandModel(), scenario.controller)
+    log["quality_measured"] = measured_quality(log, HandModel(), scenario.controller.quality)
     counts = {name: int(system.GetOutputPort(port).Eval(system.GetMyContextFromRoot(root))[0])
               for name, (system, port) in handles.counters.items()}
     metrics = compute_metrics(

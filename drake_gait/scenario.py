@@ -82,50 +82,85 @@ class ObjectConfig:
         return (x / hx) ** 2 + (y / hy) ** 2 + (z / hz) ** 2 <= 1  # sphere, ellipsoid
 
 
+# A field's range is declared beside it (``checked``) and tested by :func:`validate`, which names
+# the field by its dotted path. A check takes the field's value and the dataclass that holds it
+# (for a bound set by a sibling) and returns what is wrong, or None.
+
+
+def checked(default, *checks):
+    """A dataclass field of ``default`` (a list is copied for every instance) that
+    :func:`validate` tests with each of ``checks`` in turn."""
+    metadata = {"checks": checks}
+    if isinstance(default, list):
+        return dc.field(default_factory=lambda: list(default), metadata=metadata)
+    return dc.field(default=default, metadata=metadata)
+
+
+def positive(value, owner=None) -> str | None:
+    """> 0 (every entry of a list)."""
+    if isinstance(value, list):
+        return None if all(x > 0 for x in value) else f"every entry must be > 0, got {value}"
+    return None if value > 0 else f"must be > 0, got {value}"
+
+
+def non_negative(value, owner=None) -> str | None:
+    """>= 0 (every entry of a list)."""
+    if isinstance(value, list):
+        return None if all(x >= 0 for x in value) else f"every entry must be >= 0, got {value}"
+    return None if value >= 0 else f"must be >= 0, got {value}"
+
+
+def numbers(n: int):
+    """A list of exactly ``n`` numbers."""
+    def check(value, owner=None):
+        return None if len(value) == n else f"expected {n} numbers, got {len(value)}"
+    return check
+
+
+def at_least(low):
+    def check(value, owner=None):
+        return None if value >= low else f"must be >= {low}, got {value}"
+    return check
+
+
+def within(low, high, *, open_low: bool = False, open_high: bool = False):
+    """In the interval from ``low`` to ``high``, each end included unless it is open."""
+    interval = f"{'(' if open_low else '['}{low}, {high}{')' if open_high else ']'}"
+
+    def check(value, owner=None):
+        above = value > low if open_low else value >= low
+        below = value < high if open_high else value <= high
+        return None if above and below else f"must be in {interval}, got {value}"
+    return check
+
+
 @dc.dataclass
 class TaskConfig:
     """The desired object motion of the paper's §6.3: lift along +z, then turn about +z."""
 
-    lift: float = 0.011
-    lift_duration: float = 1.0
+    lift: float = checked(0.011, non_negative)
+    lift_duration: float = checked(1.0, positive)
     yaw_rate: float = 0.2
-    duration: float = 66.0
+    duration: float = checked(66.0, positive)
 
 
 @dc.dataclass
-class ControllerConfig:
-    """What the controller believes and how it is tuned: the paper's §6.2 values where it gives
-    them. The same values serve every object (the controller never sees the object's shape).
-    The measurements quoted below were taken on the earlier hand (knuckles 7 cm off the palm's
-    axis, 8.5 cm up, pitched 10°; README, Status) unless they say otherwise."""
+class QualityConfig:
+    """Grasp quality (§3) and when a gait starts and ends: the GraspQualityAnalyzer's, and eq.
+    (7)'s in the FingerGaitPlanner."""
 
-    gaits: bool = True
-    """False runs the manipulation controller alone (the paper's Fig. 5a)."""
-    object_mass: float = 0.5
-    """The mass the controller believes (kg): a fixed nominal, the paper's 0.5 kg unless a
-    scenario says otherwise, and never ``object.mass`` (DESIGN §1): an object of another mass
-    is a mass error the impedance law's integral term takes in."""
-    period: float = 0.002
-    """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
-    the joint torque loop runs at the plant's step."""
-    pose_filter_gain: float = 0.5
-    """α of the TwistEstimator (:mod:`drake_gait.estimation`), in (0, 1]: the share of each
-    camera frame's residual, against the estimate of its capture time, that corrects the pose
-    (1 trusts every frame fully; smaller smooths the camera's noise)."""
-
-    # Grasp quality (§3) and the gait LP (8).
-    w1: float = 0.98
-    w2: float = 0.02
+    w1: float = checked(0.98, non_negative)
+    w2: float = checked(0.02, non_negative)
     """w1, w2 of eq. (3). §6.2 has 0.99, 0.01; with this hand only the w2·Q_h term drives a
     gaiting finger back (Q_o's optimum moves with the object), and 0.02 let the gaits keep pace
     longer (30 s held instead of a stall at ~14 s, measured); 0.03 destabilised the grasp."""
-    quality_threshold: float = 0.00215
+    threshold: float = 0.00215
     """δ_Q: a gait starts when Q drops below it (and all four fingertips hold). With w2 = 0.02
     the first gait starts at about 1.9 s on the paper's cylinder (the paper's "around 2
     seconds")."""
-    quality_rate_stop: float = 1e-5
+    rate_stop: float = 1e-5
     """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
-    quality_rate_stop_fraction: float = 0.05
+    rate_stop_fraction: float = checked(0.05, within(0, 1, open_high=True))
     """Extension of δ: a gait also ends when its Q̇ stays below this fraction of the gait's own
     peak Q̇ so far for ``stop_window``; 0 is the paper's absolute δ alone. Under the headline
     campaign's tracker noise the LP keeps finding a sliver of gain after the relocation is
@@ -137,8 +172,8 @@ class ControllerConfig:
     moved more than 5 mm within 0.3 s of 88 % of the gaits that began with J3 below 5°,
     against 2–5 % otherwise. With 0.05 the trial dropped at 34.7 s that way (0040)
     holds (24 gaits of 1.07 s against 18 of 1.59 s; J3 never below 5°) — measured."""
-    stop_window: float = 0.02
-    """How long (s) Q̇ below its stop threshold (δ, or ``quality_rate_stop_fraction`` of the
+    stop_window: float = checked(0.02, non_negative)
+    """How long (s) Q̇ below its stop threshold (δ, or ``rate_stop_fraction`` of the
     gait's peak) must hold before a gait ends: hysteresis against the LP's dips of a
     tick or two. Under δ each of its samples is a gait sample with Q̇ ≤ 0, which the paper's Fig. 8
     (Q̇ > 0 through a relocation) counts against. At 0.1 s, 82–94 % of the eval's gait
@@ -146,9 +181,58 @@ class ControllerConfig:
     mid-gait came one to three times in a 66 s run. At 0.02 s the headline campaign's median
     trial had 98 % (97 of its 100 trials at least 95 %) and it succeeded in 98 trials
     against 96 (2 gained, none lost) — measured."""
-    qdot_max: float = 2.5
+    min_gait_time: float = checked(0.1, non_negative)
+    """Hysteresis: a gait lasts at least this long (s) before it may end..."""
+    min_hold_time: float = checked(0.2, non_negative)
+    """...and the four fingers hold at least this long (s) before the next gait starts."""
+    max_gait_time: float = checked(2.5, non_negative)
+    """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
+    back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
+    release_time: float = checked(0.1, non_negative)
+    """Extension of §3's gait start (s): for this long before the breaking finger lifts off, the
+    other three take its load over, its normal force capped at a share falling linearly to 0
+    (GraspQualityAnalyzer, RELEASE); 0 is the paper's abrupt break. With 0.1 s, 95 % of the
+    gaits started with at most 2 N on their finger (4 % without), and the object slipped back
+    by more than 0.1 rad in the first 0.15 s of 1.6 % of the gaits, against 2.2 % (the headline
+    campaign, with ``turn_lead_time``)."""
+    max_normal_gap: float = checked(3.4, non_negative)
+    """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
+    a :func:`drake_gait.quality.normal_gap` of at most this many radians may break contact; 0
+    is the paper's rule. 3.4 rad (195°) admits the symmetric grasp less one finger (180°) and
+    its wobble, not three contacts on one side of the object, whose force QP then failed or
+    asked for ~100 N."""
+    turn_lead_time: float = checked(3.5, non_negative)
+    """Extension of eq. (7)'s Q_o gradient (s): the gaiting finger heads for the best place
+    among its three partners as they were this long ago, had they turned with the commanded
+    angular velocity (:func:`drake_gait.quality.turned_back` about the four contacts'
+    centroid); 0 is the paper's gradient. Q_o's optimum is the middle of the partners, who move
+    on with the object, so under the paper's gradient every relocation ends where the grasp has
+    already turned to: the grasp creeps round with the object until the joints run out (README,
+    Status). A finger that lands behind the middle is carried forward past it during its hold.
+    With 3.5 s (0.7 rad at 0.2 rad/s) a holding finger sat at a joint limit 3.4 % of the time
+    instead of 11 %, and 20 % of the held trials ended more than 0.1 rad off the command
+    instead of 34 % (the first 66 headline trials; 0.4 and 1.0 rad held the paper's cylinder
+    less long than 0.7 — measured)."""
+    gait_rest: int = checked(0, within(0, 3))
+    """Extension of §3's choice of I_b: a finger that relocated in one of the last
+    ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:
+    with 2, four noisy 35 s cylinder runs held 18 s on average against 29 s without (measured);
+    it stays for campaigns over the choice rule."""
+
+
+def _zero_or_at_least_sigma(value, lp) -> str | None:
+    if value == 0.0 or value >= lp.sigma:
+        return None
+    return f"must be 0 or >= sigma ({lp.sigma}), got {value}"
+
+
+@dc.dataclass
+class GaitLpConfig:
+    """The gait LP (8) of §4.2, which the FingerGaitPlanner solves every gaiting tick."""
+
+    qdot_max: float = checked(2.5, positive)
     """(8b): |q̇| ≤ qdot_max (rad/s). §6.2 has 1; see ``sigma`` for why the gaits are faster."""
-    sigma: float = 0.008
+    sigma: float = checked(0.008, positive)
     """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 4 rad/s² at this period. §6.2 has
     0.002 (1 rad/s²). Fast relocations hold the object steadier. With σ 0.003 and |q̇| ≤ 1 a
     gait of the paper's cylinder took 1.8 s, and its position error grew from ~2 mm to ~10 mm
@@ -158,7 +242,7 @@ class ControllerConfig:
     full reach holds its contact by friction, a tether the QP knows nothing of, and when it
     lifts off the object jumps ~15 mm. With σ 0.006, |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait
     takes 1.2 s and the error stays at 2–3 mm (at most 5.9 mm, 0.019 rad; σ 0.006 alone:
-    10.0 mm; with ``quality_rate_stop_fraction`` as well, 7.0 mm, 0.017 rad — measured).
+    10.0 mm; with ``quality.rate_stop_fraction`` as well, 7.0 mm, 0.017 rad — measured).
     Each relocation still ends at ``finger_clearance`` from the neighbour that gaits next
     (README, Status), so a faster gait moves its fingertip back less (33° round the object
     against 47°) but more often. With σ 0.008 and |q̇| ≤ 2.5 the wide ellipsoid
@@ -170,85 +254,61 @@ class ControllerConfig:
     ellipsoid kept 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); with the
     earlier hand's knuckles moved out to 8.5 cm (README, Status) the same step took the
     ellipsoid's lag from 0.030 to 0.011 rad — measured."""
-    sigma_brake: float = 0.024
+    sigma_brake: float = checked(0.024, _zero_or_at_least_sigma)
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
     per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
     passed its best contact needs ticks to stop, each with Q̇ < 0: with σ 0.006 and |q̇| ≤ 2
     but no brake, 86.5 % of the paper's cylinder's gait samples had Q̇ > 0 (its Fig. 8
     target is 95 %); with 0.024, 94.3 %, and with the firm-contact end of a gait
     (``GraspQualityAnalyzer``) as well, 98.6 % (measured; 99.9 % at σ 0.008 and |q̇| ≤ 2.5)."""
-    finger_clearance: float = 0.01
+    finger_clearance: float = checked(0.01, non_negative)
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
     fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
     touching each other preceded 4 of 5 drops in eight noisy 36 s cylinder runs; with 0.01 and
-    ``max_normal_gap`` 3.4, 8 of the same 8 runs made a full turn undropped (0.005: 6, 0.015: 6;
-    neither extension: 2 — measured)."""
+    ``quality.max_normal_gap`` 3.4, 8 of the same 8 runs made a full turn undropped (0.005: 6,
+    0.015: 6; neither extension: 2 — measured)."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the grasp plane, square to
     the tracked object's z axis (FingerGaitPlanner explains why); false is the paper's LP
     exactly."""
-    min_gait_time: float = 0.1
-    """Hysteresis: a gait lasts at least this long (s) before it may end..."""
-    min_hold_time: float = 0.2
-    """...and the four fingers hold at least this long (s) before the next gait starts."""
-    max_gait_time: float = 2.5
-    """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
-    back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
-    release_time: float = 0.1
-    """Extension of §3's gait start (s): for this long before the breaking finger lifts off, the
-    other three take its load over, its normal force capped at a share falling linearly to 0
-    (GraspQualityAnalyzer, RELEASE); 0 is the paper's abrupt break. With 0.1 s, 95 % of the
-    gaits started with at most 2 N on their finger (4 % without), and the object slipped back
-    by more than 0.1 rad in the first 0.15 s of 1.6 % of the gaits, against 2.2 % (the headline
-    campaign, with ``turn_lead_time``)."""
-    max_normal_gap: float = 3.4
-    """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
-    a ``quality.normal_gap`` of at most this many radians may break contact; 0 is the paper's
-    rule. 3.4 rad (195°) admits the symmetric grasp less one finger (180°) and its wobble, not
-    three contacts on one side of the object, whose force QP then failed or asked for ~100 N."""
-    turn_lead_time: float = 3.5
-    """Extension of eq. (7)'s Q_o gradient (s): the gaiting finger heads for the best place
-    among its three partners as they were this long ago, had they turned with the commanded
-    angular velocity (``quality.turned_back`` about the four contacts' centroid); 0 is the
-    paper's gradient. Q_o's optimum is the middle of the partners, who move on with the object,
-    so under the paper's gradient every relocation ends where the grasp has already turned to:
-    the grasp creeps round with the object until the joints run out (README, Status). A
-    finger that lands behind the middle is carried forward past it during its hold. With 3.5 s
-    (0.7 rad at 0.2 rad/s) a holding finger sat at a joint limit 3.4 % of the time instead of
-    11 %, and 20 % of the held trials ended more than 0.1 rad off the command instead of 34 %
-    (the first 66 headline trials; 0.4 and 1.0 rad held the paper's cylinder less long than
-    0.7 — measured)."""
-    gait_rest: int = 0
-    """Extension of §3's choice of I_b: a finger that relocated in one of the last
-    ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:
-    with 2, four noisy 35 s cylinder runs held 18 s on average against 29 s without (measured);
-    it stays for campaigns over the choice rule."""
 
-    # Velocity-force law (9).
-    Kv: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.3])
+
+@dc.dataclass
+class GaitLawConfig:
+    """The velocity-force law (9) that drives the gaiting finger (FingerGaitPlanner)."""
+
+    Kv: list[float] = checked([0.3, 0.3, 0.3], numbers(3), non_negative)
     """K_v of (9) (N·m·s/rad). §6.2 has 0.1; this hand's fingertip slides against μ·f_des of
     friction, and 0.1 left it too slow to relocate before the other fingers ran out of range."""
-    Kf: list[float] = dc.field(default_factory=lambda: [2.0, 2.0, 2.0])
+    Kf: list[float] = checked([2.0, 2.0, 2.0], numbers(3), non_negative)
     """K_f of (9). §6.2 has 1: with K_v = 0.3 the gaiting fingertip then kept too little force
     to hand back; 5 pulled it off the surface at the start of each gait (both measured while
     (9)'s force error was still clamped at ±f_des; not re-measured since)."""
-    gait_normal_force: float = 0.6
-    """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface."""
-    grasp_plane_stiffness: float = 100.0
+    normal_force: float = checked(0.6, non_negative)
+    """f_des of (9): the light normal force (N) the gaiting fingertip keeps on the surface (and
+    the force with which a holding finger that lost its contact closes again:
+    ManipulationController)."""
+    grasp_plane_stiffness: float = checked(100.0, non_negative)
     """Extension of (9) (N/m): a spring pulls the gaiting fingertip back onto the grasp plane,
     square to the tracked object's z axis at the height, in the object's frame, of the three
     holding contacts at the first gait (FingerGaitPlanner); 0 is the paper's law. LP (8) plans
-    no motion off that plane (``keep_grasp_plane``), but (9)'s soft K_v does not hold the finger
-    to the plan against the turning object's friction: on the paper's cylinder a fingertip
-    planned to rise at 0.4 mm/s rose at 7 mm/s, and the contacts climbed 50 mm in 32 gaits, to
-    the cylinder's top edge, where it was dropped at 58.5 s. With 100 they stayed within 10 mm of
-    their start and the cylinder was held all 66 s (13.2 rad); 300 drew them 12 mm down instead
-    (measured, with the plane through the three holding contacts: it rose 2–4 mm with each
-    gait, and the grasp still climbed 20 mm in 66 s; anchored in the object's frame it settles
-    2.4–3.6 mm above where it began on the cylinder at 50–66 s, 4.0–5.7 mm on the ellipsoid)."""
+    no motion off that plane (``gait_lp.keep_grasp_plane``), but (9)'s soft K_v does not hold
+    the finger to the plan against the turning object's friction: on the paper's cylinder a
+    fingertip planned to rise at 0.4 mm/s rose at 7 mm/s, and the contacts climbed 50 mm in 32
+    gaits, to the cylinder's top edge, where it was dropped at 58.5 s. With 100 they stayed
+    within 10 mm of their start and the cylinder was held all 66 s (13.2 rad); 300 drew them
+    12 mm down instead (measured, with the plane through the three holding contacts: it rose
+    2–4 mm with each gait, and the grasp still climbed 20 mm in 66 s; anchored in the object's
+    frame it settles 2.4–3.6 mm above where it began on the cylinder at 50–66 s, 4.0–5.7 mm on
+    the ellipsoid)."""
 
-    # Manipulation controller: impedance (11) and the force QP (12).
-    K: list[float] = dc.field(default_factory=lambda: [600.0, 600.0, 600.0, 10.0, 10.0, 5.0])
+
+@dc.dataclass
+class ImpedanceConfig:
+    """The impedance law (11) of the ManipulationController, in the paper's order (force rows
+    first)."""
+
+    K: list[float] = checked([600.0, 600.0, 600.0, 10.0, 10.0, 5.0], numbers(6), non_negative)
     """K^d of (11). §6.2's is 50 diag(1, 1, 1, 0.2, 0.2, 0.05); roll and pitch are the paper's.
     A push or a relocating fingertip moves the object by about its force over K^d: at 50 the
     gaits and pushes moved it 2–5 cm and most drops began from such an off-centre grasp (200
@@ -257,63 +317,108 @@ class ControllerConfig:
     at most); at 600, 2.9–4.0 mm, 8.4–8.5 mm and 2.3 mm at most (``drake-gait eval``, measured).
     Yaw is twice the paper's: at 2.5 N·m/rad the ellipsoid's yaw lagged 0.020 rad in its first
     relocations, at 5 0.011 (measured; the target is 0.02)."""
-    B: list[float] = dc.field(default_factory=lambda: [30.0, 30.0, 30.0, 0.1, 0.1, 0.05])
+    B: list[float] = checked([30.0, 30.0, 30.0, 0.1, 0.1, 0.05], numbers(6), non_negative)
     """B^d of (11). §6.2's is 5 diag(1, 1, 1, 0.02, 0.02, 0.005); roll and pitch are the
     paper's, yaw is doubled with K^d's, and the force rows give a damping ratio B / (2 sqrt(K
     M^d)) of 0.87 for the paper's 0.5 kg object (§6.2's is 0.5): a push is taken in without
     overshoot."""
-    I: list[float] = dc.field(  # noqa: E741 (the paper's I^d)
-        default_factory=lambda: [600.0, 600.0, 600.0, 1.0, 1.0, 0.25])
+    I: list[float] = checked(  # noqa: E741 (the paper's I^d)
+        [600.0, 600.0, 600.0, 1.0, 1.0, 0.25], numbers(6), non_negative)
     """I^d of (11). §6.2 has 50 on the force rows; with 50 (and §6.2's K^d) this hand's lift still
     lagged 1.3 mm 3 s after it ended (cylinder, no gaits, measured). I^d / K^d = 1/s takes in a
     mass error or a push's steady part within about a second (tests/test_closed_loop.py)."""
-    integral_limit: list[float] = dc.field(
-        default_factory=lambda: [5.0, 5.0, 5.0, 0.05, 0.05, 0.05])
-    """Anti-windup: |I^d ∫e| is clamped per component (N, N·m)."""
-    error_limit: list[float] = dc.field(
-        default_factory=lambda: [0.05, 0.05, 0.05, 0.03, 0.03, 0.015])
+    integral_limit: list[float] = checked(
+        [5.0, 5.0, 5.0, 0.05, 0.05, 0.05], numbers(6), non_negative)
+    """Anti-windup: |I^d ∫e| is clamped per component (N, N·m). Larger limits let the integral
+    wind up to wrenches the grasp cannot deliver (e.g. while a finger is being relocated),
+    which then overshoots."""
+    error_limit: list[float] = checked(
+        [0.05, 0.05, 0.05, 0.03, 0.03, 0.015], numbers(6), non_negative)
     """The pose error (m, rad) is saturated here before (11): a stalled command asks for a
     bounded wrench (a yaw error beyond its limit is taken in on SO(3), unwrapped:
     ``impedance.saturate_error``). Yaw's is half the others', so that K^d's doubled yaw row asks
     a stalled turn for no more torque than before: with 0.03, the stalled hand's straight
     fingers squeezed the cylinder with 6 N and pushed it up 5.4 mm; with 0.015, 3 N and 0.6 mm
     (0.6 rad/s, no gaits: tests/test_closed_loop.py; measured)."""
-    alpha: list[float] = dc.field(default_factory=lambda: [0.01, 0.01, 1000.0])
+
+
+@dc.dataclass
+class ForceQpConfig:
+    """The force QP (12) and the holding fingers' torque τ = J_hᵀ f* + N(q) of §5
+    (ManipulationController)."""
+
+    alpha: list[float] = checked([0.01, 0.01, 1000.0], numbers(3), non_negative)
     """α1, α2, α3 of (12a)."""
-    friction: float = 0.5
+    friction: float = checked(0.5, positive)
     """μ of the controller's friction pyramids: a conservative guess, not the object's."""
-    pyramid_edges: int = 4
-    contact_damping: float = 0.0
+    pyramid_edges: int = checked(4, at_least(3))
+    contact_damping: float = checked(0.0, non_negative)
     """Extension of §5 (N·s/m): each holding fingertip also feels a viscous force towards the
     velocity of the object's point it touches (from the tracked twist); 0 is the paper's
     τ = J_hᵀ f* + N(q) exactly. Off by default: with fast gaits (σ 0.006) 50 raised the mean
     hold of four noisy 35 s cylinder runs from 13 to 24 s, but with the default gaits it did not
     add a full turn (measured)."""
-    min_normal_force: float = 1.0
+    min_normal_force: float = checked(1.0, non_negative)
     """Squeeze margin: each holding fingertip pushes at least this hard (N); 0 is the paper's
     QP exactly."""
 
-    # Joint torque tracking (§2).
-    torque_kp: float = 1.0
-    torque_ki: float = 50.0
-    torque_kd: float = 0.0
+
+@dc.dataclass
+class TorqueLoopConfig:
+    """Joint torque tracking (§2): the TorquePid at the plant's step."""
+
+    kp: float = checked(1.0, non_negative)
+    ki: float = checked(50.0, non_negative)
+    kd: float = checked(0.0, non_negative)
     """PID gains of the torque loop on the torque error (dimensionless, 1/s, s)."""
 
-    # The interim grasp-and-hold controller (kept for the plant-only benchmark).
-    hold_squeeze: float = 0.006
-    """How deep inside the surface the hold posture's fingertip targets lie (m)."""
-    hold_stiffness: float = 5.0
-    """Joint stiffness of the hold (N·m/rad); damping is 1/20 of it."""
+
+@dc.dataclass
+class ControllerConfig:
+    """What the controller believes and how it is tuned, one section per part of the paper's
+    controller: the paper's §6.2 values where it gives them (the ``paper`` preset, PRESETS, has
+    all of them and every extension off). The same values serve every object (the controller
+    never sees the object's shape). The measurements quoted in the sections were taken on the
+    earlier hand (knuckles 7 cm off the palm's axis, 8.5 cm up, pitched 10°; README, Status)
+    unless they say otherwise."""
+
+    gaits: bool = True
+    """False runs the manipulation controller alone (the paper's Fig. 5a)."""
+    object_mass: float = checked(0.5, positive)
+    """The mass the controller believes (kg): a fixed nominal, the paper's 0.5 kg unless a
+    scenario says otherwise, and never ``object.mass`` (DESIGN §1): an object of another mass
+    is a mass error the impedance law's integral term takes in."""
+    period: float = checked(0.002, positive)
+    """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
+    the joint torque loop runs at the plant's step."""
+    pose_filter_gain: float = checked(0.5, within(0, 1, open_low=True))
+    """α of the TwistEstimator (:mod:`drake_gait.estimation`), in (0, 1]: the share of each
+    camera frame's residual, against the estimate of its capture time, that corrects the pose
+    (1 trusts every frame fully; smaller smooths the camera's noise)."""
+    quality: QualityConfig = dc.field(default_factory=QualityConfig)
+    gait_lp: GaitLpConfig = dc.field(default_factory=GaitLpConfig)
+    gait_law: GaitLawConfig = dc.field(default_factory=GaitLawConfig)
+    impedance: ImpedanceConfig = dc.field(default_factory=ImpedanceConfig)
+    force_qp: ForceQpConfig = dc.field(default_factory=ForceQpConfig)
+    torque_loop: TorqueLoopConfig = dc.field(default_factory=TorqueLoopConfig)
 
 
 @dc.dataclass
 class ActuatorConfig:
     """The hand's motors as the simulator models them (sim side)."""
 
-    time_constant: float = 0.002
+    time_constant: float = checked(0.002, non_negative)
     """First-order lag (s) from commanded to produced joint torque."""
-    torque_sensor_noise: float = 0.0
+    torque_sensor_noise: float = checked(0.0, non_negative)
     """Standard deviation (N·m) of the joint torque sensors."""
+
+
+def _on_a_quarter_of_the_fingertip(value, sensors=None) -> str | None:
+    quarter = math.pi / 2 * FINGERTIP_RADIUS
+    if value <= quarter:
+        return None
+    return (f"must be at most a quarter of the fingertip's circumference ({quarter:.4f} m), "
+            f"got {value}")
 
 
 @dc.dataclass
@@ -321,25 +426,31 @@ class SensorConfig:
     """What the sensors give the controller: rates, noise (standard deviations unless they say
     otherwise; zero means exact), bias and latency."""
 
-    tactile_force_noise: float = 0.0
+    tactile_force_noise: float = checked(0.0, non_negative)
     """Standard deviation (N) of each normal force reading."""
-    tactile_position_noise: float = 0.0
+    tactile_position_noise: float = checked(0.0, non_negative)
     """Standard deviation (m) of the tactile location reading, drawn afresh every reading: 3-D
     Gaussian noise on the contact point, which is then projected back onto the fingertip
     sphere (radius 10 mm), so 0.001 moves the reading by about 1 mm along the fingertip's
     surface in each tangent direction (1.4 mm RMS)."""
-    tactile_position_bias: float = 0.0
+    tactile_position_bias: float = checked(0.0, non_negative, _on_a_quarter_of_the_fingertip)
     """A constant error (m) of each tactile location reading: the reading is displaced by this
     arc length along the fingertip's surface (0.001 is 1 mm on the 10 mm fingertip), in a
     tangent direction drawn once per sensor from ``seed`` (TactileSensorArray). At most a
     quarter of the fingertip's circumference: beyond, the inferred normal would turn by more
     than 90°."""
-    tracker_rate: float = 60.0
+    tracker_rate: float = checked(60.0, positive)
     """Frames per second of the pose tracker (a camera's rate): pose only, time-stamped."""
-    tracker_position_noise: float = 0.0
-    tracker_angle_noise: float = 0.0
-    tracker_latency: float = 0.0
+    tracker_position_noise: float = checked(0.0, non_negative)
+    tracker_angle_noise: float = checked(0.0, non_negative)
+    tracker_latency: float = checked(0.0, non_negative)
     """Seconds from a frame's capture to its report."""
+
+
+def _not_before_start(value, window) -> str | None:
+    if value >= window.start:
+        return None
+    return f"ends ({value}) before it starts ({window.start})"
 
 
 @dc.dataclass
@@ -347,8 +458,8 @@ class DisturbanceWindow:
     """A constant world-frame force (N) on the object's origin for start <= t < end (s)."""
 
     start: float = 0.0
-    end: float = 0.0
-    force: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    end: float = checked(0.0, _not_before_start)
+    force: list[float] = checked([0.0, 0.0, 0.0], numbers(3))
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
@@ -362,6 +473,12 @@ def _default_plant_config() -> MultibodyPlantConfig:
     )
 
 
+def _known_preset(value, scenario=None) -> str | None:
+    if value == "" or value in PRESETS:
+        return None
+    return f"unknown preset {value!r}; one of {sorted(PRESETS)}"
+
+
 @dc.dataclass
 class Scenario:
     """One simulation: the object, the task, the controller's beliefs, sensors, disturbances."""
@@ -373,8 +490,54 @@ class Scenario:
     actuator: ActuatorConfig = dc.field(default_factory=ActuatorConfig)
     disturbance: list[DisturbanceWindow] = dc.field(default_factory=list)
     plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
-    seed: int = 0
+    seed: int = checked(0, non_negative)
     """Seeds every noise source, so a run is reproducible."""
+    preset: str = checked("", _known_preset)
+    """The preset (PRESETS) that :func:`load_scenario` layered under the file's own values, ""
+    for none: named by a file's top-level ``preset:`` key, or on the command line by
+    ``--preset`` (``--set preset=...``), which wins over the file's. Recorded here; a Scenario
+    constructed in code does not apply it (:func:`preset_scenario` does)."""
+
+
+PRESETS = {
+    "paper": """
+# The paper's controller as §6.2 tunes it, and every extension of it off (each extension's
+# docstring names its off value). §6.2 gives no value for the rest, which keep the defaults:
+# δ_Q (quality.threshold), the dwell times (quality.min_gait_time, min_hold_time,
+# max_gait_time, stop_window), f_des (gait_law.normal_force), the QP's μ and pyramid, the
+# impedance's anti-windup and error limits, the torque loop and the 500 Hz period.
+controller:
+  quality:
+    w1: 0.99
+    w2: 0.01
+    rate_stop: 1.0e-5              # δ
+    rate_stop_fraction: 0.0
+    release_time: 0.0
+    max_normal_gap: 0.0
+    turn_lead_time: 0.0
+    gait_rest: 0
+  gait_lp:
+    qdot_max: 1.0
+    sigma: 0.002
+    sigma_brake: 0.0
+    finger_clearance: 0.0
+    keep_grasp_plane: false
+  gait_law:
+    Kv: [0.1, 0.1, 0.1]
+    Kf: [1.0, 1.0, 1.0]
+    grasp_plane_stiffness: 0.0
+  impedance:
+    K: [50.0, 50.0, 50.0, 10.0, 10.0, 2.5]   # 50 diag(1, 1, 1, 0.2, 0.2, 0.05)
+    B: [5.0, 5.0, 5.0, 0.1, 0.1, 0.025]      # 5 diag(1, 1, 1, 0.02, 0.02, 0.005)
+    I: [50.0, 50.0, 50.0, 1.0, 1.0, 0.25]    # 50 diag(1, 1, 1, 0.02, 0.02, 0.005)
+  force_qp:
+    alpha: [0.01, 0.01, 1000.0]
+    contact_damping: 0.0
+    min_normal_force: 0.0
+""",
+}
+"""Named layers of scenario values (YAML, as a scenario file writes them) that a scenario can
+start from (``Scenario.preset``): its own values and ``--set`` still override them."""
 
 
 def read_utf8(path: Path, error: type[ValueError] = ScenarioError) -> str:
@@ -391,16 +554,21 @@ def read_utf8(path: Path, error: type[ValueError] = ScenarioError) -> str:
 def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> Scenario:
     """Loads ``path`` (None: the defaults), applies ``key.path=value`` overrides, validates.
 
-    Raises ScenarioError with a one-line message naming the field for every bad input: a file
-    that cannot be read or is not UTF-8, YAML that does not parse, an unknown key, a value of
-    the wrong type, and every check of :func:`validate`.
+    Each layer is laid over the ones before: the defaults, the preset (``Scenario.preset``:
+    the last override's ``preset=NAME``, which ``--preset`` gives, else the file's ``preset:``
+    key), the file, then the overrides in order. Raises ScenarioError with a one-line message
+    naming the field for every bad input: a file that cannot be read or is not UTF-8, YAML
+    that does not parse, an unknown key, a value of the wrong type, an unknown preset, and
+    every check of :func:`validate`.
     """
-    scenario = Scenario()
+    layers = []  # (tree, text, where): the file's and each override's, checked in that order
     if path is not None:
         path = Path(path)
         text = read_utf8(path)
         tree = parse_yaml(text, f"{path}", f"{path}")
-        scenario = _load_layer(tree, text, scenario, str(path))
+        if tree is not None:  # (an empty document: nothing differs)
+            _check_tree(tree, Scenario, "", str(path))
+        layers.append((tree, text, str(path)))
     for item in overrides:
         key, sep, value = item.partition("=")
         key = key.strip()
@@ -411,9 +579,31 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
         tree = parse_yaml(value.strip(), key, where)
         for part in reversed(key.split(".")):
             tree = {part: tree}
-        scenario = _load_layer(tree, yaml.safe_dump(tree), scenario, where)
+        _check_tree(tree, Scenario, "", where)
+        layers.append((tree, yaml.safe_dump(tree), where))
+    preset, preset_where = "", ""
+    for tree, _, where in layers:
+        if isinstance(tree, dict) and "preset" in tree:
+            preset, preset_where = tree["preset"], where
+    scenario = preset_scenario(preset, preset_where)
+    for tree, text, where in layers:
+        scenario = _load_layer(tree, text, scenario, where)
     validate(scenario)
     return scenario
+
+
+def preset_scenario(name: str, where: str = "") -> Scenario:
+    """The defaults with the preset ``name`` (PRESETS; "" for none) laid over them; ``where``
+    the name came from, for the error an unknown name raises."""
+    problem = _known_preset(name)
+    if problem is not None:
+        raise ScenarioError(f"preset: {problem}" + (f" (in {where})" if where else ""))
+    if not name:
+        return Scenario()
+    text, where = PRESETS[name], f"preset {name}"
+    tree = parse_yaml(text, where, where)
+    _check_tree(tree, Scenario, "", where)
+    return dc.replace(_load_layer(tree, text, Scenario(), where), preset=name)
 
 
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -433,9 +623,10 @@ def parse_yaml(text: str, what: str, where: str):
 
 
 def _load_layer(tree, text: str, defaults: Scenario, where: str) -> Scenario:
+    """``defaults`` with the layer ``text`` (whose raw ``tree`` _check_tree has checked) laid
+    over them."""
     if tree is None:  # an empty document: nothing differs from the defaults
         return defaults
-    _check_tree(tree, Scenario, "", where)
     try:
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except Exception as e:  # _check_tree should have caught it; never a traceback
@@ -522,8 +713,13 @@ def _check_tree(node, schema, path: str, where: str) -> None:
         if key == "_tag":
             fail(f"unexpected YAML tag {value}")
         if key not in fields:
+            # A key of one of this section's sections (a name from before they were nested).
+            inner = [f"{path}.{name}.{key}" if path else f"{name}.{key}"
+                     for name, kind in fields.items() if dc.is_dataclass(kind)
+                     and key in _field_types(kind)]
+            hint = f"; did you mean {' or '.join(inner)}?" if inner else ""
             raise ScenarioError(
-                f"{sub}: unknown key; {path or 'a scenario'} takes {', '.join(fields)} "
+                f"{sub}: unknown key; {path or 'a scenario'} takes {', '.join(fields)}{hint} "
                 f"(in {where})")
         _check_tree(value, fields[key], sub, where)
 
@@ -534,7 +730,10 @@ CONTACT_SURFACE_REPRESENTATIONS = ("triangle", "polygon")
 
 
 def validate(s: Scenario) -> None:
-    """Checks every number a run depends on; raises ScenarioError naming the first bad field."""
+    """Checks every number a run depends on; raises ScenarioError naming the first bad field.
+
+    Every field checks what it declares (:func:`checked`); the object's fit to the hand (its
+    size against its shape) and Drake's plant settings are checked here."""
     _check_finite(s, "")
     o = s.object
     if o.shape not in SHAPES:
@@ -577,27 +776,7 @@ def validate(s: Scenario) -> None:
             f"object.friction: must be < {2 * FINGERTIP_FRICTION} (the fingertips' "
             f"{FINGERTIP_FRICTION} combined with any object), got {o.friction}")
 
-    _non_negative("task.lift", s.task.lift)
-    _positive("task.lift_duration", s.task.lift_duration)
-    _positive("task.duration", s.task.duration)
-    _validate_controller(s.controller)
-    a = s.actuator
-    _non_negative("actuator.time_constant", a.time_constant)
-    _non_negative("actuator.torque_sensor_noise", a.torque_sensor_noise)
-    for name in ("tactile_force_noise", "tactile_position_noise", "tactile_position_bias",
-                 "tracker_position_noise", "tracker_angle_noise", "tracker_latency"):
-        _non_negative(f"sensors.{name}", getattr(s.sensors, name))
-    _positive("sensors.tracker_rate", s.sensors.tracker_rate)
-    quarter = math.pi / 2 * FINGERTIP_RADIUS
-    if s.sensors.tactile_position_bias > quarter:
-        raise ScenarioError(
-            f"sensors.tactile_position_bias: must be at most a quarter of the fingertip's "
-            f"circumference ({quarter:.4f} m), got {s.sensors.tactile_position_bias}")
-    for i, w in enumerate(s.disturbance):
-        if len(w.force) != 3:
-            raise ScenarioError(f"disturbance[{i}].force: expected 3 numbers, got {len(w.force)}")
-        if w.end < w.start:
-            raise ScenarioError(f"disturbance[{i}]: ends ({w.end}) before it starts ({w.start})")
+    _check_fields(s, "")
     p = s.plant
     _positive("plant.time_step", p.time_step)  # the sensors and controllers need a discrete plant
     _positive("plant.penetration_allowance", p.penetration_allowance)
@@ -609,53 +788,34 @@ def validate(s: Scenario) -> None:
         if getattr(p, name) not in allowed:
             raise ScenarioError(
                 f"plant.{name}: unknown value {getattr(p, name)!r}; one of {list(allowed)}")
-    if s.seed < 0:
-        raise ScenarioError(f"seed: must be >= 0, got {s.seed}")
 
 
-def _validate_controller(c: ControllerConfig) -> None:
-    _positive("controller.object_mass", c.object_mass)
-    _positive("controller.period", c.period)
-    if not 0 < c.pose_filter_gain <= 1:
-        raise ScenarioError(
-            f"controller.pose_filter_gain: must be in (0, 1], got {c.pose_filter_gain}")
-    defaults = ControllerConfig()
-    for f in dc.fields(c):
-        value = getattr(c, f.name)
-        if isinstance(value, list):
-            n = len(getattr(defaults, f.name))
-            if len(value) != n:
-                raise ScenarioError(
-                    f"controller.{f.name}: expected {n} numbers, got {len(value)}")
-            if min(value) < 0:
-                raise ScenarioError(f"controller.{f.name}: every entry must be >= 0, got {value}")
-    for name in ("qdot_max", "sigma", "friction", "hold_stiffness"):
-        _positive(f"controller.{name}", getattr(c, name))
-    for name in ("w1", "w2", "contact_damping", "max_normal_gap", "finger_clearance",
-                 "turn_lead_time", "release_time", "min_gait_time", "min_hold_time",
-                 "max_gait_time", "gait_normal_force", "min_normal_force", "torque_kp",
-                 "torque_ki", "torque_kd", "hold_squeeze"):
-        _non_negative(f"controller.{name}", getattr(c, name))
-    if c.sigma_brake != 0.0 and not c.sigma_brake >= c.sigma:
-        raise ScenarioError(f"controller.sigma_brake: must be 0 or >= controller.sigma "
-                            f"({c.sigma}), got {c.sigma_brake}")
-    if not 0 <= c.quality_rate_stop_fraction < 1:
-        raise ScenarioError("controller.quality_rate_stop_fraction: must be in [0, 1), got "
-                            f"{c.quality_rate_stop_fraction}")
-    if c.pyramid_edges < 3:
-        raise ScenarioError(f"controller.pyramid_edges: must be >= 3, got {c.pyramid_edges}")
-    if not 0 <= c.gait_rest <= 3:
-        raise ScenarioError(f"controller.gait_rest: must be 0 to 3, got {c.gait_rest}")
+def _check_fields(node, path: str) -> None:
+    """Runs the checks every field of the dataclass ``node``, and of each dataclass below it,
+    declares (:func:`checked`); raises ScenarioError naming the first bad field by its path."""
+    for f in dc.fields(node):
+        value = getattr(node, f.name)
+        sub = f"{path}.{f.name}" if path else f.name
+        for check in f.metadata.get("checks", ()):
+            problem = check(value, node)
+            if problem is not None:
+                raise ScenarioError(f"{sub}: {problem}")
+        if dc.is_dataclass(value):
+            _check_fields(value, sub)
+        elif isinstance(value, list):
+            for i, item in enumerate(value):
+                if dc.is_dataclass(item):
+                    _check_fields(item, f"{sub}[{i}]")
 
 
 def _positive(name: str, value: float) -> None:
-    if not value > 0:
-        raise ScenarioError(f"{name}: must be > 0, got {value}")
+    if (problem := positive(value)) is not None:
+        raise ScenarioError(f"{name}: {problem}")
 
 
 def _non_negative(name: str, value: float) -> None:
-    if not value >= 0:
-        raise ScenarioError(f"{name}: must be >= 0, got {value}")
+    if (problem := non_negative(value)) is not None:
+        raise ScenarioError(f"{name}: {problem}")
 
 
 def _check_finite(node, path: str) -> None:

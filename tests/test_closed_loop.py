@@ -45,9 +45,10 @@ def test_integral_term_removes_the_height_error_of_a_mass_error_within_3_s(tmp_p
     integral term it stays."""
     with_integral = _run(tmp_path / "I", "cylinder.yaml", HEAVY)
     assert _height_error(with_integral, 3.9).max() < 1e-3
+    torque_rows = ", ".join(map(str, CONFIG.impedance.I[3:]))
     without = _run(tmp_path / "no_I", "cylinder.yaml",
-                   [*HEAVY, f"controller.I=[0, 0, 0, {', '.join(map(str, CONFIG.I[3:]))}]"])
-    assert _height_error(without, 3.9).min() > 0.75 * 0.125 * 9.81 / CONFIG.K[2]
+                   [*HEAVY, f"controller.impedance.I=[0, 0, 0, {torque_rows}]"])
+    assert _height_error(without, 3.9).min() > 0.75 * 0.125 * 9.81 / CONFIG.impedance.K[2]
 
 
 def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
@@ -60,7 +61,7 @@ def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
         "disturbance=[{start: 1.2, end: 6.2, force: [2.0, 0.0, 0.0]}]"])
     error = position_error(log["object_pose"], log["object_pose_desired"])
     t = log["t"]
-    moved = 0.75 * 2.0 / CONFIG.K[0]  # most of the push over K^d (2.5 mm)
+    moved = 0.75 * 2.0 / CONFIG.impedance.K[0]  # most of the push over K^d (2.5 mm)
     assert error[(t >= 1.2) & (t < 6.2)].max() > moved  # the push did move it
     assert error[(t >= 5.7) & (t < 6.2)].max() < 2e-3
     assert error[(t >= 6.2) & (t < 7.0)].max() > moved  # and so did its end
@@ -97,7 +98,7 @@ def test_a_gait_starts_when_the_grasp_quality_falls(gait_run):
     start = windows[0][0]
     Q_h, Q = log["quality"][:, 0], log["quality"][:, 2]
     assert log["t"][start] > 1.0
-    assert Q[start - 1] < CONFIG.quality_threshold
+    assert Q[start - 1] < CONFIG.quality.threshold
     lifted = np.searchsorted(log["t"], 1.0)
     assert Q_h[start] < Q_h[lifted]  # the joints moved towards their limits
 
@@ -110,7 +111,7 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     start, end, k = finished_gait_windows(log["breaking_finger"])[0]
     f = log["normal_force"][start : end + 1]
     others = [i for i in range(4) if i != k]
-    assert np.median(f[:, k]) < 2 * CONFIG.gait_normal_force
+    assert np.median(f[:, k]) < 2 * CONFIG.gait_law.normal_force
     assert np.mean(f[:, k] > 0.0) > 0.9  # on the surface, not lifted off it
     assert f[:, others].min() > 0.5
     assert np.mean(log["quality_rate"][start : end + 1] > 0.0) > 0.95  # the paper's Fig. 8

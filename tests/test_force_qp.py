@@ -10,6 +10,7 @@ from drake_gait.force_qp import (
     friction_pyramid,
     grasp_map,
 )
+from drake_gait.scenario import ForceQpConfig
 
 MASS = 0.5
 WEIGHT = MASS * 9.81
@@ -19,6 +20,11 @@ PAPER_ALPHA = (0.01, 0.01, 1000.0)
 # α1, α2 -> 0 leaves only ‖Δ‖²: G f* must then reproduce any feasible F_des.
 NEAR_EXACT_ALPHA = (1e-6, 1e-6, 1000.0)
 ALL_ACTIVE = np.ones(4, dtype=bool)
+
+
+def make_qp(alpha=PAPER_ALPHA, n_edges=4, **kwargs) -> ContactForceQp:
+    """The QP of a ``controller.force_qp`` with these weights and pyramid edges."""
+    return ContactForceQp(ForceQpConfig(alpha=list(alpha), pyramid_edges=n_edges), **kwargs)
 
 
 def cylinder_grasp(angles=(0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi), heights=None):
@@ -125,7 +131,7 @@ def test_pyramid_edges_are_unit_and_inside_the_cone(mu, n_edges):
 def test_positive_combinations_stay_inside_the_cone(mu):
     rng = np.random.default_rng(1)
     for n in random_unit_vectors(rng, 30):
-        B_i = friction_pyramid(n, mu)
+        B_i = friction_pyramid(n, mu, 4)
         for lam in rng.exponential(size=(50, 4)) * (rng.random((50, 4)) < 0.7):
             f = B_i @ lam
             if np.linalg.norm(f) > 0:
@@ -153,18 +159,18 @@ def test_pyramid_is_conservative(n_edges):
 def test_side_contact_pyramid_has_vertical_edges():
     # Horizontal normals get edges straight up and down, so a finger's vertical
     # (weight-carrying) force uses the full friction coefficient.
-    B_i = friction_pyramid(np.array([0.0, -1.0, 0.0]), 1.0)
+    B_i = friction_pyramid(np.array([0.0, -1.0, 0.0]), 1.0, 4)
     up = np.array([0.0, -1.0, 1.0]) / np.sqrt(2)
     assert np.max(B_i.T @ up) == pytest.approx(1.0)
 
 
 def test_pyramid_rejects_bad_input():
     with pytest.raises(ValueError):
-        friction_pyramid(np.zeros(3), 1.0)
+        friction_pyramid(np.zeros(3), 1.0, 4)
     with pytest.raises(ValueError):
-        friction_pyramid(np.array([np.nan, 0, 1]), 1.0)
+        friction_pyramid(np.array([np.nan, 0, 1]), 1.0, 4)
     with pytest.raises(ValueError):
-        friction_pyramid(np.array([0, 0, 1.0]), -0.1)
+        friction_pyramid(np.array([0, 0, 1.0]), -0.1, 4)
     with pytest.raises(ValueError):
         friction_pyramid(np.array([0, 0, 1.0]), 1.0, n_edges=2)
 
@@ -198,9 +204,9 @@ def test_grasp_map_matches_cross_products():
 def test_reproduces_feasible_wrench():
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.02])
-    qp = ContactForceQp(alpha=NEAR_EXACT_ALPHA)
+    qp = make_qp(NEAR_EXACT_ALPHA)
     for _ in range(3):  # and again with f_prev set
-        solution = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
         assert solution.success
         assert_inside_pyramids(solution, n_W, 1.0, ALL_ACTIVE)
         G = grasp_map(p_WC, p_WO)
@@ -213,7 +219,7 @@ def test_paper_weights_trade_a_little_wrench_for_force():
     # With α1/α3 = 1e-5 the residual is small but not zero: the paper's choice.
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.02])
-    solution = ContactForceQp(alpha=PAPER_ALPHA).solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    solution = make_qp(PAPER_ALPHA).solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     assert solution.success
     assert_inside_pyramids(solution, n_W, 1.0, ALL_ACTIVE)
     assert np.linalg.norm(solution.delta[:3]) <= 1e-4 * WEIGHT
@@ -230,8 +236,8 @@ def test_inactive_finger_carries_nothing_and_others_balance(alpha):
     # The breaking finger's tactile reading is undefined: it must not matter.
     p_WC[3] = np.nan
     n_W[3] = np.nan
-    qp = ContactForceQp(alpha=alpha)
-    solution = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, active)
+    qp = make_qp(alpha)
+    solution = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, active, f_min=0.0)
     assert solution.success
     assert np.all(solution.f[3] == 0.0)
     assert np.all(solution.lam[12:] == 0.0)
@@ -251,8 +257,8 @@ def test_frictionless_weight_is_absorbed_by_delta():
     # Horizontal frictionless contacts cannot lift anything: infeasible, not a failure.
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
-    qp = ContactForceQp()
-    solution = qp.solve(F_des, p_WC, n_W, p_WO, 0.0, ALL_ACTIVE)
+    qp = make_qp()
+    solution = qp.solve(F_des, p_WC, n_W, p_WO, 0.0, ALL_ACTIVE, f_min=0.0)
     assert solution.success and qp.failures == 0
     np.testing.assert_allclose(solution.f[:, 2], 0.0, atol=1e-9)
     np.testing.assert_allclose(solution.delta, F_des, atol=1e-6)
@@ -264,8 +270,8 @@ def test_pulling_with_pushing_contacts_is_absorbed_by_delta():
     n_W = np.tile([1.0, 0.0, 0.0], (4, 1))
     p_WO = np.array([0.0, 0.0, HEIGHT / 2])
     F_des = np.array([-3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    qp = ContactForceQp()
-    solution = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE)
+    qp = make_qp()
+    solution = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=0.0)
     assert solution.success and qp.failures == 0
     assert_inside_pyramids(solution, n_W, 0.5, ALL_ACTIVE)
     np.testing.assert_allclose(solution.f, 0.0, atol=1e-6)
@@ -275,8 +281,8 @@ def test_pulling_with_pushing_contacts_is_absorbed_by_delta():
 def test_huge_torque_stays_finite_and_in_cones():
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 50.0])
-    qp = ContactForceQp()
-    solution = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE)
+    qp = make_qp()
+    solution = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=0.0)
     assert solution.success
     assert np.all(np.isfinite(solution.f))
     assert_inside_pyramids(solution, n_W, 0.5, ALL_ACTIVE)
@@ -290,11 +296,11 @@ def test_huge_torque_stays_finite_and_in_cones():
 def test_minimum_normal_force_is_respected(active):
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
-    free = ContactForceQp().solve(F_des, p_WC, n_W, p_WO, 1.0, active)
+    free = make_qp().solve(F_des, p_WC, n_W, p_WO, 1.0, active, f_min=0.0)
     normal = np.einsum("ij,ij->i", free.f, n_W)
     f_min = 3.0
     assert np.min(normal[active]) < f_min  # otherwise the test would prove nothing
-    qp = ContactForceQp()
+    qp = make_qp()
     squeezed = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, active, f_min=f_min)
     assert squeezed.success
     normal = np.einsum("ij,ij->i", squeezed.f, n_W)
@@ -310,12 +316,13 @@ def test_maximum_normal_force_unloads_one_finger_and_the_others_take_over():
     contact); the other three still apply F_des, and an infinite bound changes nothing."""
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([2.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
-    free = ContactForceQp(alpha=NEAR_EXACT_ALPHA).solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    free = make_qp(NEAR_EXACT_ALPHA).solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     normal = np.einsum("ij,ij->i", free.f, n_W)
     cap = 0.3 * normal[0]
     assert normal[0] > 1.0  # the bound binds
-    qp = ContactForceQp(alpha=NEAR_EXACT_ALPHA)
-    capped = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=[cap, np.inf, np.inf, np.inf])
+    qp = make_qp(NEAR_EXACT_ALPHA)
+    capped = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0,
+                      f_max=[cap, np.inf, np.inf, np.inf])
     assert capped.success
     normal = np.einsum("ij,ij->i", capped.f, n_W)
     assert normal[0] <= cap + 1e-6
@@ -326,14 +333,14 @@ def test_maximum_normal_force_unloads_one_finger_and_the_others_take_over():
     zero = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=[0.0, np.inf, np.inf, np.inf],
                     f_min=0.5)
     assert zero.success and np.linalg.norm(zero.f[0]) < 1e-6
-    unbounded = ContactForceQp(alpha=NEAR_EXACT_ALPHA).solve(
-        F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=np.full(4, np.inf))
+    unbounded = make_qp(NEAR_EXACT_ALPHA).solve(
+        F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_max=np.full(4, np.inf), f_min=0.0)
     np.testing.assert_allclose(unbounded.f, free.f, atol=1e-9)
 
 
 def test_matches_independent_nnls_on_random_instances():
     rng = np.random.default_rng(3)
-    qp = ContactForceQp(alpha=PAPER_ALPHA)
+    qp = make_qp(PAPER_ALPHA)
     for k in range(60):
         angles = np.array([0.0, 0.5, 1.0, 1.5]) * np.pi + rng.uniform(-0.4, 0.4, 4)
         heights = HEIGHT / 2 + rng.uniform(-0.03, 0.03, 4)
@@ -345,7 +352,7 @@ def test_matches_independent_nnls_on_random_instances():
             active[rng.integers(4)] = False
         F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 1.0, 3), rng.normal(0, 0.02, 3)])
         f_prev = qp.f_prev
-        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, active)
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, active, f_min=0.0)
         assert solution.success
         cost, f_ref = reference_solution(F_des, p_WC, n_W, p_WO, mu, active, f_prev, PAPER_ALPHA)
         assert qp_cost(solution, f_prev, PAPER_ALPHA) == pytest.approx(cost, rel=1e-4)
@@ -360,14 +367,14 @@ def test_previous_force_term_and_reset():
     F_1 = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
     F_2 = np.array([1.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
     alpha = (0.01, 100.0, 1000.0)  # a heavy α2 makes the f_prev pull visible
-    qp = ContactForceQp(alpha=alpha)
-    first = qp.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
-    second = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    qp = make_qp(alpha)
+    first = qp.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
+    second = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     _, with_prev = reference_solution(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, first.f, alpha)
     np.testing.assert_allclose(second.f, with_prev, atol=1e-4)
     qp.reset()
     np.testing.assert_allclose(qp.f_prev, 0.0)
-    fresh = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    fresh = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     _, no_prev = reference_solution(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, np.zeros((4, 3)), alpha)
     np.testing.assert_allclose(fresh.f, no_prev, atol=1e-4)
     assert np.abs(fresh.f - second.f).max() > 1e-2
@@ -390,8 +397,8 @@ def test_previous_force_term_and_reset():
 def test_bad_input_fails_softly_and_keeps_previous_force(corrupt):
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
-    qp = ContactForceQp()
-    good = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    qp = make_qp()
+    good = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     assert good.success
     args = dict(F_des=F_des.copy(), p_WC=p_WC.copy(), n_W=n_W.copy(), p_WO=p_WO.copy(), mu=1.0)
     args["f_min"] = 0.0
@@ -402,7 +409,7 @@ def test_bad_input_fails_softly_and_keeps_previous_force(corrupt):
     np.testing.assert_array_equal(bad.f, good.f)
     np.testing.assert_array_equal(qp.f_prev, good.f)
     # And the next good tick recovers.
-    again = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    again = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     assert again.success and qp.failures == 1
 
 
@@ -411,8 +418,8 @@ def test_explicit_f_prev_is_used_and_leaves_the_memory_alone():
     F_2 = np.array([1.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
     alpha = (0.01, 100.0, 1000.0)  # a heavy α2 makes the f_prev pull visible
     f_prev = np.tile([0.0, 0.0, WEIGHT / 4], (4, 1)) - 0.5 * n_W
-    qp = ContactForceQp(alpha=alpha)
-    solution = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev.reshape(-1))
+    qp = make_qp(alpha)
+    solution = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev.reshape(-1), f_min=0.0)
     assert solution.success
     _, expected = reference_solution(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev, alpha)
     np.testing.assert_allclose(solution.f, expected, atol=1e-4)
@@ -421,7 +428,7 @@ def test_explicit_f_prev_is_used_and_leaves_the_memory_alone():
     # The caller owns the memory: the object's own f_prev is untouched...
     np.testing.assert_array_equal(qp.f_prev, 0.0)
     # ...so the same call twice gives the same answer (a pure function of its arguments).
-    again = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev)
+    again = qp.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev, f_min=0.0)
     np.testing.assert_allclose(again.f, solution.f, atol=1e-9)
 
 
@@ -429,13 +436,13 @@ def test_explicit_f_prev_is_returned_on_failure():
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])
     f_prev = np.arange(12.0).reshape(4, 3)
-    qp = ContactForceQp()
-    bad = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev)
+    qp = make_qp()
+    bad = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=f_prev, f_min=0.0)
     assert not bad.success and qp.failures == 1
     np.testing.assert_array_equal(bad.f, f_prev)
     assert np.all(np.isnan(bad.lam))
     with pytest.raises(ValueError):
-        qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=np.zeros(5))
+        qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_prev=np.zeros(5), f_min=0.0)
 
 
 # --- the solver: agreement with independent references, failures ------------------------------
@@ -505,7 +512,7 @@ def test_matches_nnls_tightly_and_f_is_B_lambda(n_edges):
     to 1e-8 N, for any pyramid, any μ (0 included) and a breaking finger; and the λ returned
     reproduces f exactly through B."""
     rng = np.random.default_rng(10 + n_edges)
-    qp = ContactForceQp(n_edges=n_edges, alpha=PAPER_ALPHA)
+    qp = make_qp(PAPER_ALPHA, n_edges)
     for k in range(25):
         p_WC, n_W, p_WO = random_grasp(rng)
         mu = [0.0, 0.3, 0.5, 1.0, 2.5][k % 5]
@@ -515,7 +522,7 @@ def test_matches_nnls_tightly_and_f_is_B_lambda(n_edges):
         F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 0.5, 3),
                                 rng.normal(0, 0.02, 3)])
         f_prev = rng.normal(0, 1.0, (4, 3))
-        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, active, f_prev=f_prev)
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, active, f_prev=f_prev, f_min=0.0)
         assert solution.success
         _, f_ref = reference_solution(F_des, p_WC, n_W, p_WO, mu, active, f_prev, PAPER_ALPHA,
                                       n_edges)
@@ -531,7 +538,7 @@ def test_matches_enumerated_reference_with_squeeze_and_caps():
     """With the squeeze margin f_min and caps f_max (the controller's every tick), f* agrees
     with the enumeration reference to its accuracy, and the rows hold to 1e-9 N."""
     rng = np.random.default_rng(20)
-    qp = ContactForceQp(alpha=PAPER_ALPHA)
+    qp = make_qp(PAPER_ALPHA)
     for k in range(30):
         p_WC, n_W, p_WO = random_grasp(rng)
         mu = rng.uniform(0.3, 1.0)
@@ -562,7 +569,7 @@ def test_reused_workspace_matches_fresh_solves():
     """One object solving a sequence whose active set, caps and geometry change tick to tick
     gives what a fresh object gives for each (nothing stale is left in the workspace)."""
     rng = np.random.default_rng(30)
-    qp = ContactForceQp()
+    qp = make_qp()
     for k in range(30):
         p_WC, n_W, p_WO = random_grasp(rng)
         active = np.ones(4, dtype=bool)
@@ -575,7 +582,7 @@ def test_reused_workspace_matches_fresh_solves():
         f_prev = rng.normal(0, 1.0, (4, 3))
         args = (F_des, p_WC, n_W, p_WO, 0.5, active)
         kwargs = dict(f_min=f_min, f_prev=f_prev, f_max=f_max)
-        reused, fresh = qp.solve(*args, **kwargs), ContactForceQp().solve(*args, **kwargs)
+        reused, fresh = qp.solve(*args, **kwargs), make_qp().solve(*args, **kwargs)
         assert reused.success and fresh.success
         np.testing.assert_allclose(reused.f, fresh.f, atol=1e-12)
 
@@ -583,14 +590,14 @@ def test_reused_workspace_matches_fresh_solves():
 def test_per_finger_friction_matches_nnls():
     """μ given per finger, one of them frictionless, gives each finger its own pyramid."""
     rng = np.random.default_rng(50)
-    qp = ContactForceQp(alpha=PAPER_ALPHA)
+    qp = make_qp(PAPER_ALPHA)
     for k in range(8):
         p_WC, n_W, p_WO = random_grasp(rng)
         mu = np.roll([0.0, 0.5, 1.0, 2.5], k)
         F_des = np.concatenate([[0.0, 0.0, WEIGHT] + rng.normal(0, 0.5, 3),
                                 rng.normal(0, 0.02, 3)])
         f_prev = rng.normal(0, 1.0, (4, 3))
-        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, ALL_ACTIVE, f_prev=f_prev)
+        solution = qp.solve(F_des, p_WC, n_W, p_WO, mu, ALL_ACTIVE, f_prev=f_prev, f_min=0.0)
         assert solution.success
         _, f_ref = reference_solution(F_des, p_WC, n_W, p_WO, mu, ALL_ACTIVE, f_prev, PAPER_ALPHA)
         np.testing.assert_allclose(solution.f, f_ref, atol=1e-8)
@@ -612,7 +619,7 @@ def test_other_input_types_and_layouts_give_the_same_solution():
     f_max = np.array([np.inf, 2.0, np.inf, np.inf])
     args = dict(F_des=F_des, p_WC=p_WC, n_W=n_W, p_WO=p_WO, mu=0.5, active=active, f_min=1.0,
                 f_prev=f_prev, f_max=f_max)
-    qp = ContactForceQp()
+    qp = make_qp()
     reference = qp.solve(**args)
     assert reference.success
     variants = [
@@ -637,20 +644,21 @@ def test_returned_arrays_are_the_callers():
     p_WC, n_W, p_WO = cylinder_grasp()
     F_1 = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
     F_2 = np.array([1.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
-    qp, twin = ContactForceQp(), ContactForceQp()
-    first = qp.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
-    twin.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    qp, twin = make_qp(), make_qp()
+    first = qp.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
+    twin.solve(F_1, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     remembered = qp.f_prev
     first.f[:] = 7.0
     first.lam[:] = 7.0
     qp.f_prev[:] = 7.0
     np.testing.assert_array_equal(qp.f_prev, remembered)
-    bad = qp.solve(np.full(6, np.nan), p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    bad = qp.solve(np.full(6, np.nan), p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     assert not bad.success
     np.testing.assert_array_equal(bad.f, remembered)
     bad.f[:] = 9.0
     bad.lam[:] = 9.0
-    second, expected = (q.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE) for q in (qp, twin))
+    second, expected = (q.solve(F_2, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
+                        for q in (qp, twin))
     np.testing.assert_array_equal(second.f, expected.f)
     np.testing.assert_array_equal(second.lam, expected.lam)
 
@@ -660,11 +668,11 @@ def test_solver_failure_is_reported_and_recovers():
     previous forces rather than a partial answer, and does not poison the next solve."""
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, -0.05])
-    qp = ContactForceQp(solver_options={"iter_limit": 1})
+    qp = make_qp(solver_options={"iter_limit": 1})
     bad = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
     assert not bad.success and qp.failures == 1
     np.testing.assert_array_equal(bad.f, 0.0)
-    good = ContactForceQp().solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
+    good = make_qp().solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
     assert good.success
     qp._daqp.settings = {"iter_limit": 10000}
     again = qp.solve(F_des, p_WC, n_W, p_WO, 0.5, ALL_ACTIVE, f_min=1.0)
@@ -686,22 +694,22 @@ def test_infeasible_or_nan_solver_answer_is_a_failure(flag, x):
 
     p_WC, n_W, p_WO = cylinder_grasp()
     F_des = np.array([0.0, 0.0, WEIGHT, 0.0, 0.0, 0.0])
-    qp = ContactForceQp()
-    good = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    qp = make_qp()
+    good = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     qp._daqp, real = Stub(), qp._daqp
-    bad = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE)
+    bad = qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0)
     assert not bad.success and qp.failures == 1
     np.testing.assert_array_equal(bad.f, good.f)
     np.testing.assert_array_equal(bad.lam, good.lam)
     qp._daqp = real
-    assert qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE).success
+    assert qp.solve(F_des, p_WC, n_W, p_WO, 1.0, ALL_ACTIVE, f_min=0.0).success
 
 
 def test_finite_but_overflowing_input_fails_softly():
     p_WC, n_W, p_WO = cylinder_grasp()
-    qp = ContactForceQp()
+    qp = make_qp()
     with np.errstate(over="ignore", invalid="ignore"):
         bad = qp.solve(np.array([0.0, 0.0, 1e300, 0.0, 0.0, 0.0]), p_WC, n_W, p_WO, 1.0,
-                       ALL_ACTIVE)
+                       ALL_ACTIVE, f_min=0.0)
     assert not bad.success and qp.failures == 1
     np.testing.assert_array_equal(bad.f, 0.0)

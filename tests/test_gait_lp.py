@@ -9,6 +9,11 @@ from drake_gait.gait_lp import GaitLp, GaitLpSolution
 CONSTRAINT_TOL = 1e-9
 
 
+def paper_bounds(**changes) -> dict:
+    """LP (8)'s bounds as §6.2 has them (|q̇| <= 1 rad/s, σ 0.002, no brake), with ``changes``."""
+    return {"qdot_min": -1.0, "qdot_max": 1.0, "sigma": 0.002, "sigma_brake": 0.0, **changes}
+
+
 def _box(qdot_prev, qdot_min, qdot_max, sigma):
     return np.maximum(qdot_min, qdot_prev - sigma), np.minimum(qdot_max, qdot_prev + sigma)
 
@@ -48,7 +53,7 @@ def test_optimum_and_constraints_match_linprog_on_random_instances():
     compared = infeasible = 0
     for _ in range(400):
         g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
-        sol = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+        sol = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0)
         best = _reference(g, a, qdot_prev, qdot_min, qdot_max, sigma)
         if best is None:
             assert not sol.success
@@ -70,8 +75,8 @@ def test_solution_does_not_depend_on_the_scale_of_g_or_a():
     lp = GaitLp()
     for _ in range(100):
         g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
-        unit = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
-        small = lp.solve(1e-7 * g, 1e-6 * a, qdot_prev, qdot_min, qdot_max, sigma)
+        unit = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0)
+        small = lp.solve(1e-7 * g, 1e-6 * a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0)
         assert small.success == unit.success
         if unit.success:
             assert small.quality_rate == pytest.approx(
@@ -86,7 +91,7 @@ def test_g_nearly_normal_to_the_hyperplane_still_optimal():
     tangent = np.cross(a, [1.0, 0.0, 0.0])
     g = 1e3 * a + 1e-6 * tangent  # only the tiny tangent part matters on the hyperplane
     qdot_prev = np.zeros(3)
-    sol = lp.solve(g, a, qdot_prev, sigma=0.5)
+    sol = lp.solve(g, a, qdot_prev, **paper_bounds(sigma=0.5))
     assert sol.success
     best = _reference(tangent, a, qdot_prev, -1.0, 1.0, 0.5)
     assert tangent @ sol.qdot_des == pytest.approx(best, rel=1e-9)
@@ -96,7 +101,7 @@ def test_hyperplane_missing_the_box_fails_and_keeps_previous():
     lp = GaitLp()
     g, a = np.array([1.0, -2.0, 0.5]), np.ones(3)
     qdot_prev = np.array([0.5, 0.5, 0.5])  # a . qdot >= 1.494 on the sigma box
-    sol = lp.solve(g, a, qdot_prev)
+    sol = lp.solve(g, a, qdot_prev, **paper_bounds())
     assert isinstance(sol, GaitLpSolution)
     assert not sol.success
     np.testing.assert_array_equal(sol.qdot_des, qdot_prev)
@@ -112,7 +117,7 @@ def test_hyperplane_grazing_the_box_is_decided_exactly(gap):
     lp = GaitLp()
     a = np.array([0.0, 0.0, 1.0])  # the hyperplane qdot_2 = 0
     qdot_prev = np.array([0.1, 0.2, 0.002 + gap])  # box in qdot_2: [gap, 0.004 + gap]
-    sol = lp.solve(np.array([1.0, 1.0, 1.0]), a, qdot_prev)
+    sol = lp.solve(np.array([1.0, 1.0, 1.0]), a, qdot_prev, **paper_bounds())
     if gap > 0:
         assert not sol.success
         np.testing.assert_array_equal(sol.qdot_des, qdot_prev)
@@ -141,7 +146,7 @@ def test_hyperplanes_grazing_box_corners_solve_exactly():
         lb, ub = _box(qdot_prev, -1.0, 1.0, sigma)
         feasible = (a_hat @ np.where(a_hat > 0, lb, ub)) <= 0.0
         g = rng.normal(size=3)
-        sol = lp.solve(g, a, qdot_prev, sigma=sigma)
+        sol = lp.solve(g, a, qdot_prev, **paper_bounds(sigma=sigma))
         assert sol.success == feasible
         if feasible:
             _assert_constraints_hold(sol, a, qdot_prev, -1.0, 1.0, sigma)
@@ -155,7 +160,7 @@ def test_hyperplanes_grazing_box_corners_solve_exactly():
 def test_empty_box_fails_and_keeps_previous():
     lp = GaitLp()
     qdot_prev = np.array([1.5, 0.0, 0.0])  # more than sigma above qdot_max
-    sol = lp.solve(np.ones(3), np.array([0.0, 1.0, 0.0]), qdot_prev)
+    sol = lp.solve(np.ones(3), np.array([0.0, 1.0, 0.0]), qdot_prev, **paper_bounds())
     assert not sol.success
     np.testing.assert_array_equal(sol.qdot_des, qdot_prev)
     assert lp.failures == 1
@@ -168,8 +173,7 @@ def test_non_finite_input_fails_and_keeps_previous(bad):
         g=np.array([1.0, 2.0, 3.0]),
         a=np.array([0.0, 0.0, 1.0]),
         qdot_prev=np.array([0.1, -0.2, 0.0]),
-        qdot_min=-1.0,
-        sigma=0.002,
+        **paper_bounds(),
     )
     args[bad] = np.array([np.nan, 0.0, 0.0]) if bad in ("g", "a") else np.nan
     sol = lp.solve(**args)
@@ -177,13 +181,13 @@ def test_non_finite_input_fails_and_keeps_previous(bad):
     np.testing.assert_array_equal(sol.qdot_des, args["qdot_prev"])
     assert lp.failures == 1
     # The next good tick solves normally.
-    assert lp.solve(np.ones(3), [0.0, 0.0, 1.0], args["qdot_prev"]).success
+    assert lp.solve(np.ones(3), [0.0, 0.0, 1.0], args["qdot_prev"], **paper_bounds()).success
     assert lp.failures == 1
 
 
 def test_non_finite_previous_command_falls_back_to_stop():
     lp = GaitLp()
-    sol = lp.solve(np.ones(3), np.ones(3), np.array([np.inf, 0.0, 0.0]))
+    sol = lp.solve(np.ones(3), np.ones(3), np.array([np.inf, 0.0, 0.0]), **paper_bounds())
     assert not sol.success
     np.testing.assert_array_equal(sol.qdot_des, np.zeros(3))
     assert sol.quality_rate == 0.0
@@ -195,7 +199,7 @@ def test_negligible_a_makes_the_equality_vacuous(a):
     lp = GaitLp()
     g = np.array([1.0, -2.0, 0.5])
     qdot_prev = np.array([0.3, 0.4, -0.2])
-    sol = lp.solve(g, a, qdot_prev, sigma=0.01)
+    sol = lp.solve(g, a, qdot_prev, **paper_bounds(sigma=0.01))
     assert sol.success
     np.testing.assert_allclose(sol.qdot_des, qdot_prev + 0.01 * np.sign(g), atol=1e-12)
 
@@ -203,7 +207,7 @@ def test_negligible_a_makes_the_equality_vacuous(a):
 def test_infinite_velocity_limits_are_allowed():
     lp = GaitLp()
     g, a, qdot_prev = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.zeros(3)
-    sol = lp.solve(g, a, qdot_prev, qdot_min=-np.inf, qdot_max=np.inf, sigma=0.1)
+    sol = lp.solve(g, a, qdot_prev, **paper_bounds(qdot_min=-np.inf, qdot_max=np.inf, sigma=0.1))
     assert sol.success
     assert sol.qdot_des[0] == pytest.approx(0.1, abs=1e-12)
 
@@ -216,7 +220,7 @@ def test_warm_sequence_respects_acceleration_bound_every_tick():
         t = 0.01 * k
         g = np.array([np.cos(t), np.sin(2 * t), 0.5]) * 1e-3
         a = np.array([0.02 + 0.01 * np.sin(t), 0.03, -0.01 * np.cos(t)])
-        sol = lp.solve(g, a, qdot_prev, sigma=sigma)
+        sol = lp.solve(g, a, qdot_prev, **paper_bounds(sigma=sigma))
         assert sol.success, k
         assert np.max(np.abs(sol.qdot_des - qdot_prev)) <= sigma + 1e-12, k
         assert abs(a @ sol.qdot_des) <= 1e-9 * np.linalg.norm(a), k
@@ -248,7 +252,8 @@ def test_two_rows_match_linprog_on_random_instances():
         lb, ub = _box(qdot_prev, qdot_min, qdot_max, sigma)
         res = linprog(-g, A_eq=np.vstack([a1, a2]), b_eq=[0.0, 0.0],
                       bounds=list(zip(lb, ub)), method="highs")
-        sol = lp.solve(g, np.vstack([a1, a2]), qdot_prev, qdot_min, qdot_max, sigma)
+        sol = lp.solve(g, np.vstack([a1, a2]), qdot_prev, qdot_min, qdot_max, sigma,
+                       sigma_brake=0.0)
         if res.status != 0:
             assert not sol.success
             continue
@@ -265,8 +270,9 @@ def test_a_second_row_parallel_to_the_first_adds_nothing():
     rng = np.random.default_rng(3)
     g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
     qdot_prev = np.zeros(3)
-    one = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
-    two = GaitLp().solve(g, np.vstack([a, -2.0 * a]), qdot_prev, qdot_min, qdot_max, sigma)
+    one = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0)
+    two = GaitLp().solve(g, np.vstack([a, -2.0 * a]), qdot_prev, qdot_min, qdot_max, sigma,
+                         sigma_brake=0.0)
     assert one.success and two.success
     assert two.quality_rate == pytest.approx(one.quality_rate, abs=1e-9)
 
@@ -280,7 +286,7 @@ def test_a_raising_solver_is_a_counted_failure(monkeypatch):
 
     monkeypatch.setattr(lp, "_solver", Raising())
     prev = np.array([0.001, 0.0, -0.001])
-    sol = lp.solve(np.ones(3), np.array([1.0, -1.0, 0.5]), prev)
+    sol = lp.solve(np.ones(3), np.array([1.0, -1.0, 0.5]), prev, **paper_bounds())
     assert not sol.success and lp.failures == 1
     np.testing.assert_array_equal(sol.qdot_des, prev)
 
@@ -298,7 +304,8 @@ def test_clearance_rows_match_linprog_on_random_instances():
             continue
         C = rng.normal(size=(rng.integers(1, 4), 3))
         c = C @ qdot_prev + rng.uniform(-0.01, 0.005, len(C))  # binding near qdot_prev
-        sol = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, clearance=(C, c))
+        sol = lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0,
+                       clearance=(C, c))
         assert sol.success
         _assert_constraints_hold(sol, a, qdot_prev, qdot_min, qdot_max, sigma)
         hard = linprog(-g, A_ub=-C, b_ub=-c, A_eq=a[None, :], b_eq=[0.0],
@@ -307,7 +314,8 @@ def test_clearance_rows_match_linprog_on_random_instances():
             feasible += 1
             assert np.all(C @ sol.qdot_des >= c - 1e-7)
             assert sol.quality_rate == pytest.approx(-hard.fun, abs=1e-7 * np.linalg.norm(g))
-            unconstrained = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+            unconstrained = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma,
+                                           sigma_brake=0.0)
             bound += bool(np.any(C @ unconstrained.qdot_des < c - 1e-7))
         else:
             breached += 1
@@ -320,9 +328,10 @@ def test_clearance_rows_match_linprog_on_random_instances():
     assert feasible > 20 and bound > 5 and breached > 5
     # The rows are forgotten when the next tick has none.
     g, a, qdot_prev, qdot_min, qdot_max, sigma = _random_instance(rng)
-    expected = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma)
+    expected = GaitLp().solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0)
     np.testing.assert_allclose(
-        lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma).qdot_des, expected.qdot_des,
+        lp.solve(g, a, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0).qdot_des,
+        expected.qdot_des,
         atol=1e-12)
 
 
@@ -343,7 +352,8 @@ def test_two_rows_with_clearance_rows_match_linprog_on_random_instances():
         lb, ub = _box(qdot_prev, qdot_min, qdot_max, sigma)
         C = rng.normal(size=(rng.integers(1, 4), 3))
         c = C @ qdot_prev + rng.uniform(-0.01, 0.005, len(C))
-        sol = lp.solve(g, A, qdot_prev, qdot_min, qdot_max, sigma, clearance=(C, c))
+        sol = lp.solve(g, A, qdot_prev, qdot_min, qdot_max, sigma, sigma_brake=0.0,
+                       clearance=(C, c))
         line = linprog(-g, A_eq=A, b_eq=[0.0, 0.0], bounds=list(zip(lb, ub)), method="highs")
         if line.status != 0:
             assert not sol.success
@@ -369,7 +379,7 @@ def test_two_rows_with_clearance_rows_match_linprog_on_random_instances():
 
 def test_non_finite_clearance_rows_fail():
     lp = GaitLp()
-    sol = lp.solve(np.ones(3), [1.0, 0.0, 0.0], np.zeros(3),
+    sol = lp.solve(np.ones(3), [1.0, 0.0, 0.0], np.zeros(3), **paper_bounds(),
                    clearance=(np.ones((1, 3)), np.array([np.nan])))
     assert not sol.success and lp.failures == 1
 
@@ -391,7 +401,7 @@ def test_sigma_brake_lets_a_joint_slow_down_faster_than_it_speeds_up(qdot_prev, 
     braked = lp.solve([-1.0, 0.0, 0.0], np.zeros(3), prev, -2.0, 2.0, 0.006, sigma_brake=0.024)
     assert braked.success
     assert braked.qdot_des[0] == pytest.approx(expected, abs=1e-12)
-    paper = lp.solve([-1.0, 0.0, 0.0], np.zeros(3), prev, -2.0, 2.0, 0.006)
+    paper = lp.solve([-1.0, 0.0, 0.0], np.zeros(3), prev, -2.0, 2.0, 0.006, sigma_brake=0.0)
     assert paper.qdot_des[0] == pytest.approx(qdot_prev - 0.006, abs=1e-12)
     # The other way round: g pushes joint 0 up from -qdot_prev.
     mirrored = lp.solve([1.0, 0.0, 0.0], np.zeros(3), -prev, -2.0, 2.0, 0.006, sigma_brake=0.024)

@@ -1,5 +1,7 @@
 """FingerGaitPlanner with FixValue on every input, stepped through its periodic update."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -17,13 +19,19 @@ TOL = 1e-9
 F_ACT = 0.3  # the gaiting fingertip's normal force: below f_des = 0.5 N
 
 
-def _make(hand, p_TC, breaking_finger=0, v=None, X_WO=None, **config):
-    """The planner and its context, finger ``breaking_finger`` gaiting on the cylinder.
+def _make(hand, p_TC, breaking_finger=0, v=None, X_WO=None, quality_config=(), lp_config=(),
+          law_config=()):
+    """The planner and its context, finger ``breaking_finger`` gaiting on the cylinder; the
+    ``*_config`` mappings change the scenario's ``controller.quality``, ``gait_lp`` and
+    ``gait_law``.
 
     Without the clearance rows unless asked: BENCH_POSTURE's fingertips sit 2 cm apart (a thin
     cylinder), inside any clearance, and the rows would stop the finger these tests watch."""
-    cfg = ControllerConfig(**{"finger_clearance": 0.0, **config})
-    dut = FingerGaitPlanner(hand, cfg)
+    c = ControllerConfig()
+    cfg = dc.replace(c, quality=dc.replace(c.quality, **dict(quality_config)),
+                     gait_lp=dc.replace(c.gait_lp, **{"finger_clearance": 0.0, **dict(lp_config)}),
+                     gait_law=dc.replace(c.gait_law, **dict(law_config)))
+    dut = FingerGaitPlanner(hand, cfg.quality, cfg.gait_lp, cfg.gait_law, cfg.period)
     context = dut.CreateDefaultContext()
     v = np.zeros(12) if v is None else v
     f_n = np.full(4, 1.5)
@@ -71,7 +79,7 @@ def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None, omega=(0.0, 
     p_W = np.array(p_W)
     J = hand.jacobian(k, p_TC[3 * k : 3 * k + 3] if in_contact else np.zeros(3))
     p_aim = quality.turned_back(
-        np.delete(p_W, k, axis=0), p_W.mean(axis=0), omega, cfg.turn_lead_time)
+        np.delete(p_W, k, axis=0), p_W.mean(axis=0), omega, cfg.quality.turn_lead_time)
     g = quality.quality_rate_gradient(
         p_aim,
         p_W[k],
@@ -80,8 +88,8 @@ def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None, omega=(0.0, 
         hand.q_min[s],
         hand.q_max[s],
         quality.default_q_thres(hand.q_min[s], hand.q_max[s]),
-        cfg.w1,
-        cfg.w2,
+        cfg.quality.w1,
+        cfg.quality.w2,
     )
     return J, n_W, g
 
@@ -106,13 +114,13 @@ def test_torque_is_the_velocity_force_law_with_gravity(hand, p_TC):
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 1, cfg)
     s = finger_slice(1)
     expected = (
-        np.multiply(cfg.Kv, qdot_des - v[s])
-        + np.multiply(cfg.Kf, J.T @ n) * (cfg.gait_normal_force - F_ACT)
+        np.multiply(cfg.gait_law.Kv, qdot_des - v[s])
+        + np.multiply(cfg.gait_law.Kf, J.T @ n) * (cfg.gait_law.normal_force - F_ACT)
         + hand.gravity_compensation()[s]
     )
     np.testing.assert_allclose(tau[s], expected, rtol=1e-12, atol=1e-15)
     assert not np.delete(tau, np.arange(12)[s]).any()
-    assert np.abs(qdot_des).max() > cfg.sigma  # the ticks moved it
+    assert np.abs(qdot_des).max() > cfg.gait_lp.sigma  # the ticks moved it
 
 
 @pytest.mark.parametrize("f_act", [5.0, 0.0], ids=["squeezed", "unloaded"])
@@ -124,21 +132,21 @@ def test_force_term_is_the_whole_force_error(hand, p_TC, f_act):
     tau = _out(dut, context, "tau")
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 1, cfg)
     s = finger_slice(1)
-    error = cfg.gait_normal_force - f_act
+    error = cfg.gait_law.normal_force - f_act
     expected = (
-        np.multiply(cfg.Kv, _out(dut, context, "qdot_des"))  # the finger is at rest
-        + np.multiply(cfg.Kf, J.T @ n) * error
+        np.multiply(cfg.gait_law.Kv, _out(dut, context, "qdot_des"))  # the finger is at rest
+        + np.multiply(cfg.gait_law.Kf, J.T @ n) * error
         + hand.gravity_compensation()[s]
     )
     np.testing.assert_allclose(tau[s], expected, rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("sigma_brake", [0.0, ControllerConfig().sigma_brake],
+@pytest.mark.parametrize("sigma_brake", [0.0, ControllerConfig().gait_lp.sigma_brake],
                          ids=["paper", "brake"])
 def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC, sigma_brake):
     # A small (8b) bound, so that both the box and the rate limit bind within a few ticks.
-    dut, context, cfg = _make(hand, p_TC, qdot_max=0.007, keep_grasp_plane=False,
-                              sigma_brake=sigma_brake)
+    dut, context, cfg = _make(hand, p_TC, lp_config=dict(
+        qdot_max=0.007, keep_grasp_plane=False, sigma_brake=sigma_brake))
     rng = np.random.default_rng(1)
     reached_bound = False
     for _ in range(12):
@@ -148,15 +156,16 @@ def test_qdot_des_respects_8b_to_8d_across_updates(hand, p_TC, sigma_brake):
         qdot_des = _out(dut, context, "qdot_des")
         J, n, _ = _finger_terms(hand, q, p_TC, 0, cfg)
         a = J.T @ n
-        assert np.abs(qdot_des).max() <= cfg.qdot_max + TOL  # (8b)
+        assert np.abs(qdot_des).max() <= cfg.gait_lp.qdot_max + TOL  # (8b)
         assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)  # (8c)
         # (8d), from the previous command projected onto this tick's plane (8c).
         qdot_prev = qdot_prev - a * (a @ qdot_prev) / (a @ a)
         # A joint slowing towards rest (same sign, smaller) may step by sigma_brake.
         slowing = (qdot_des * qdot_prev >= 0.0) & (np.abs(qdot_des) < np.abs(qdot_prev))
-        bound = np.where(slowing, max(cfg.sigma, cfg.sigma_brake), cfg.sigma)
+        sigma = cfg.gait_lp.sigma
+        bound = np.where(slowing, max(sigma, cfg.gait_lp.sigma_brake), sigma)
         assert (np.abs(qdot_des - qdot_prev) <= bound + TOL).all()
-        reached_bound |= np.abs(qdot_des).max() >= cfg.qdot_max - TOL
+        reached_bound |= np.abs(qdot_des).max() >= cfg.gait_lp.qdot_max - TOL
         _tick(dut, context, cfg.period)
         np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
     assert reached_bound and _out(dut, context, "lp_failures") == 0
@@ -183,13 +192,13 @@ def test_turn_lead_aims_between_where_the_partners_were(hand, p_TC):
         _tick(dut, context, cfg.period)
     _, _, g = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg, omega=omega)
     _, _, g_paper = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
-    assert cfg.turn_lead_time > 0.0
+    assert cfg.quality.turn_lead_time > 0.0
     cosine = g @ g_paper / (np.linalg.norm(g) * np.linalg.norm(g_paper))
     assert cosine < 0.99  # a different direction: the test tells the two apart
     rate = _out(dut, context, "quality_rate")
     assert rate == pytest.approx(g @ _out(dut, context, "qdot_des"), rel=1e-12)
 
-    dut, context, cfg = _make(hand, p_TC, turn_lead_time=0.0)
+    dut, context, cfg = _make(hand, p_TC, quality_config=dict(turn_lead_time=0.0))
     dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity(w=omega, v=np.zeros(3)))
     for _ in range(3):
         _tick(dut, context, cfg.period)
@@ -198,14 +207,14 @@ def test_turn_lead_aims_between_where_the_partners_were(hand, p_TC):
 
 
 def test_normal_force_term_pushes_into_the_object(hand, p_TC):
-    dut, context, cfg = _make(hand, p_TC, Kf=[1.0, 1.0, 1.0])
+    dut, context, cfg = _make(hand, p_TC, law_config=dict(Kf=[1.0, 1.0, 1.0]))
     tau_light = _out(dut, context, "tau")[0:3]  # f_act = 0.3 N < f_des
-    _set(dut, context, normal_force=[cfg.gait_normal_force, 1.5, 1.5, 1.5])
+    _set(dut, context, normal_force=[cfg.gait_law.normal_force, 1.5, 1.5, 1.5])
     tau_balanced = _out(dut, context, "tau")[0:3]
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
     # The fingertip force that the torque difference produces: J^T F = Δτ.
     F = np.linalg.solve(J.T, tau_light - tau_balanced)
-    np.testing.assert_allclose(F, (cfg.gait_normal_force - F_ACT) * n, atol=1e-12)
+    np.testing.assert_allclose(F, (cfg.gait_law.normal_force - F_ACT) * n, atol=1e-12)
     assert F @ n > 0.0
 
 
@@ -215,19 +224,19 @@ def test_a_turned_normal_does_not_make_the_lp_infeasible(hand, p_TC):
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
     a = J.T @ n
     qdot_prev = 0.012 * a / np.linalg.norm(a)  # a · q̇_prev >> σ |a|_1
-    assert a @ qdot_prev > cfg.sigma * np.abs(a).sum()
+    assert a @ qdot_prev > cfg.gait_lp.sigma * np.abs(a).sum()
     dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
     qdot_des = _out(dut, context, "qdot_des")
     assert abs(a @ qdot_des) <= TOL * np.linalg.norm(a)
     projected = qdot_prev - a * (a @ qdot_prev) / (a @ a)
-    assert np.abs(qdot_des - projected).max() <= cfg.sigma + TOL
+    assert np.abs(qdot_des - projected).max() <= cfg.gait_lp.sigma + TOL
     _tick(dut, context, cfg.period)
     assert _out(dut, context, "lp_failures") == 0
 
 
 def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypatch):
-    dut, context, cfg = _make(hand, p_TC, keep_grasp_plane=False)
-    qdot_prev = cfg.sigma * np.array([4.0, 1.0, 3.5])  # two ticks from rest or more
+    dut, context, cfg = _make(hand, p_TC, lp_config=dict(keep_grasp_plane=False))
+    qdot_prev = cfg.gait_lp.sigma * np.array([4.0, 1.0, 3.5])  # two ticks from rest or more
     dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
     # Fault injection: the solver fails on every tick.
     monkeypatch.setattr(dut._lp, "solve", lambda g, a, prev, *args: GaitLpSolution(
@@ -240,7 +249,8 @@ def test_failed_lp_counts_a_failure_and_ramps_towards_zero(hand, p_TC, monkeypat
         # Each component of the (projected) previous command steps towards zero by σ.
         projected = previous - a * (a @ previous) / (a @ a)
         np.testing.assert_allclose(
-            qdot_des, projected - np.clip(projected, -cfg.sigma, cfg.sigma), atol=1e-12)
+            qdot_des, projected - np.clip(projected, -cfg.gait_lp.sigma, cfg.gait_lp.sigma),
+            atol=1e-12)
         assert np.abs(qdot_des).max() < np.abs(projected).max()
         _tick(dut, context, cfg.period)
         assert _out(dut, context, "lp_failures") == failures
@@ -265,10 +275,11 @@ def test_out_of_contact_slows_down_and_pushes_towards_the_holding_fingers(hand, 
     rows = np.vstack([a, J.T @ np.cross(p_W[1] - p_W[0], p_W[2] - p_W[0])])
     basis = np.linalg.qr(rows.T)[0].T  # (8c) and the grasp plane, as the planner projects
     projected = qdot_prev - basis.T @ (basis @ qdot_prev)
-    np.testing.assert_allclose(qdot_des, projected - np.clip(projected, -cfg.sigma, cfg.sigma),
+    sigma = cfg.gait_lp.sigma
+    np.testing.assert_allclose(qdot_des, projected - np.clip(projected, -sigma, sigma),
                                atol=1e-15)
-    expected = (np.asarray(cfg.Kv) * qdot_des  # the finger is at rest
-                + np.asarray(cfg.Kf) * a * cfg.gait_normal_force
+    expected = (np.asarray(cfg.gait_law.Kv) * qdot_des  # the finger is at rest
+                + np.asarray(cfg.gait_law.Kf) * a * cfg.gait_law.normal_force
                 + hand.gravity_compensation()[0:3])
     np.testing.assert_allclose(_out(dut, context, "tau")[0:3], expected, atol=1e-12)
     assert _out(dut, context, "lp_failures") == 0
@@ -279,10 +290,11 @@ def test_changing_breaking_finger_resets_qdot_prev(hand, p_TC):
     for _ in range(10):
         _tick(dut, context, cfg.period)
     qdot_prev = dut.memory(context)["qdot_prev"]
-    assert np.abs(qdot_prev).max() > 5 * cfg.sigma  # the premise: far from rest
+    assert np.abs(qdot_prev).max() > 5 * cfg.gait_lp.sigma  # the premise: far from rest
     _set(dut, context, breaking_finger=2)
     qdot_des = _out(dut, context, "qdot_des")
-    assert np.abs(qdot_des).max() <= cfg.sigma + TOL  # one (8d) step from zero, not from prev
+    # One (8d) step from zero, not from prev.
+    assert np.abs(qdot_des).max() <= cfg.gait_lp.sigma + TOL
     _tick(dut, context, cfg.period)
     assert dut.memory(context)["finger"] == 2
     np.testing.assert_array_equal(dut.memory(context)["qdot_prev"], qdot_des)
@@ -293,7 +305,7 @@ def test_grasp_plane_keeps_the_fingertip_parallel_to_the_objects_xy_plane(hand, 
     (tilted here, so that neither the world's z nor the holding contacts' plane would do)."""
     X_WO = RigidTransform(RollPitchYaw(0.1, -0.05, 0.3), [0.0, 0.0, 0.01])
     dut, context, cfg = _make(hand, p_TC, X_WO=X_WO)
-    assert cfg.keep_grasp_plane
+    assert cfg.gait_lp.keep_grasp_plane
     for _ in range(20):
         _tick(dut, context, cfg.period)
     qdot_des = _out(dut, context, "qdot_des")
@@ -323,7 +335,7 @@ def _spring_torque(hand, p_TC, inputs, ticks=0):
     after ``ticks`` ticks at BENCH_POSTURE and then the ``inputs`` fixed."""
     tau = []
     for k in (150.0, 0.0):
-        dut, context, cfg = _make(hand, p_TC, grasp_plane_stiffness=k)
+        dut, context, cfg = _make(hand, p_TC, law_config=dict(grasp_plane_stiffness=k))
         for _ in range(ticks):
             _tick(dut, context, cfg.period)
         for name, value in inputs.items():
@@ -369,7 +381,7 @@ def test_finger_clearance_keeps_the_fingertip_from_closing_on_the_others(hand, p
     # every other fingertip "too close": the fingertip may then not approach any of them.
     closing = {}
     for clearance in (0.0, 0.08):
-        dut, context, cfg = _make(hand, p_TC, finger_clearance=clearance)
+        dut, context, cfg = _make(hand, p_TC, lp_config=dict(finger_clearance=clearance))
         for _ in range(20):
             _tick(dut, context, cfg.period)
         hand.update(BENCH_POSTURE)

@@ -1,5 +1,7 @@
 """Tests of drake_gait.impedance: eq. (11) with the integral term, (12b) with M^d = M_o."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -13,22 +15,26 @@ from drake_gait.impedance import (
     pose_error,
     velocity_error,
 )
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import ImpedanceConfig, preset_scenario
 
 MASS = 0.5
 G = 9.81
 ZERO_V = SpatialVelocity(w=np.zeros(3), v=np.zeros(3))
+PAPER = dc.replace(preset_scenario("paper").controller.impedance,
+                   integral_limit=[3.0, 3.0, 3.0, 0.05, 0.05, 0.05],
+                   error_limit=[0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
+"""The paper preset's gains, §6.2's, with the limits these tests were written for."""
 
 
-def test_default_gains_are_the_papers():
-    gains = ImpedanceGains()
+def test_the_paper_presets_gains_are_the_papers():
+    gains = ImpedanceGains(preset_scenario("paper").controller.impedance)
     np.testing.assert_allclose(gains.K, [50, 50, 50, 10, 10, 2.5])
     np.testing.assert_allclose(gains.B, [5, 5, 5, 0.1, 0.1, 0.025])
     np.testing.assert_allclose(gains.I, [50, 50, 50, 1, 1, 0.25])
     with pytest.raises(ValueError):
         gains.K[0] = 1.0
     with pytest.raises(ValueError):
-        ImpedanceGains(K=np.ones(5))
+        ImpedanceGains(dc.replace(PAPER, K=[1.0] * 5))
 
 
 def test_pose_error_pure_translation():
@@ -70,7 +76,7 @@ def test_pose_error_composite_rotation_is_axis_angle_of_R_Rd_transpose():
 
 
 def test_zero_error_gives_gravity_plus_feedforward():
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     X = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.0, 0.0, 0.06])
     V = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.01])
     a_des = np.array([0.1, -0.2, 0.3])
@@ -84,13 +90,13 @@ def test_zero_error_gives_gravity_plus_feedforward():
 
 def test_feedforward_uses_believed_mass_and_given_gravity():
     F = impedance_wrench(
-        np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(3), 0.8, ImpedanceGains(), 9.0
+        np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(3), 0.8, ImpedanceGains(PAPER), 9.0
     )
     np.testing.assert_allclose(F, [0, 0, 7.2, 0, 0, 0])
 
 
 def test_stiffness_term_restores():
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     e = np.array([0.002, 0, -0.001, 0, 0, 0.1])
     F = impedance_wrench(e, np.zeros(6), np.zeros(6), np.zeros(3), MASS, gains)
     np.testing.assert_allclose(F - [0, 0, MASS * G, 0, 0, 0], -gains.K * e)
@@ -98,7 +104,7 @@ def test_stiffness_term_restores():
 
 
 def test_damping_term_opposes_velocity_error():
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     X = RigidTransform([0.0, 0.0, 0.06])
     V = SpatialVelocity(w=[0.0, 0.0, 0.5], v=[0.1, 0.0, 0.0])
     V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.0])
@@ -113,7 +119,7 @@ def test_damping_term_opposes_velocity_error():
 
 
 def test_integral_grows_as_e_dt_over_ticks():
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     X_d = RigidTransform([0.0, 0.0, 0.06])
     X = RigidTransform(RotationMatrix.MakeZRotation(0.01), [0.001, 0.0, 0.058])
     e = pose_error(X, X_d)
@@ -131,7 +137,7 @@ def test_integral_grows_as_e_dt_over_ticks():
 
 
 def test_windup_clamp_holds():
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     X_d = RigidTransform([0.0, 0.0, 0.06])
     # 5 cm low and 0.5 rad off in yaw for 10 s: far more than the clamp allows.
     X = RigidTransform(RotationMatrix.MakeZRotation(-0.5), [0.0, 0.0, 0.01])
@@ -150,27 +156,26 @@ def test_windup_clamp_holds():
 
 
 def test_integrate_error_zero_gain_rows_stay_zero():
-    gains = ImpedanceGains(I=np.array([50.0, 50.0, 50.0, 0.0, 0.0, 0.25]))
+    gains = ImpedanceGains(dc.replace(PAPER, I=[50.0, 50.0, 50.0, 0.0, 0.0, 0.25]))
     out = integrate_error(np.zeros(6), np.ones(6), 1.0, gains)
     np.testing.assert_allclose(out, [0.06, 0.06, 0.06, 0.0, 0.0, 0.2])
 
 
-def test_gains_from_config():
-    config = ControllerConfig(
+def test_gains_are_the_configs():
+    config = ImpedanceConfig(
         K=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
         B=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
         I=[7.0, 8.0, 9.0, 1.0, 0.0, 0.5],
         integral_limit=[1.0, 1.0, 2.0, 0.01, 0.02, 0.03],
+        error_limit=[0.02, 0.02, 0.03, 0.04, 0.04, 0.01],
     )
-    gains = ImpedanceGains.from_config(config)
-    np.testing.assert_array_equal(gains.K, config.K)
-    np.testing.assert_array_equal(gains.B, config.B)
-    np.testing.assert_array_equal(gains.I, config.I)
-    np.testing.assert_array_equal(gains.integral_limit, config.integral_limit)
-    # The scenario's gains depart from §6.2 where ControllerConfig.K, B, I document it: the force
+    gains = ImpedanceGains(config)
+    for name in ("K", "B", "I", "integral_limit", "error_limit"):
+        np.testing.assert_array_equal(getattr(gains, name), getattr(config, name))
+    # The scenario's gains depart from §6.2 where ImpedanceConfig.K, B, I document it: the force
     # rows (a damping ratio B / (2 sqrt(K M^d)) of 0.87 for a 0.5 kg object) and yaw's K^d and
     # B^d, twice the paper's; roll, pitch and the torque rows of I^d are the paper's.
-    defaults, paper = ImpedanceGains.from_config(ControllerConfig()), ImpedanceGains()
+    defaults, paper = ImpedanceGains(ImpedanceConfig()), ImpedanceGains(PAPER)
     for name in ("K", "B"):
         np.testing.assert_array_equal(getattr(defaults, name)[3:5], getattr(paper, name)[3:5])
         assert getattr(defaults, name)[5] == 2.0 * getattr(paper, name)[5]
@@ -188,7 +193,7 @@ def test_velocity_error_is_translational_first():
 def test_saturate_error_clamps_each_component():
     from drake_gait.impedance import saturate_error
 
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     e = np.array([0.002, -0.05, 0.02, 0.0, 0.5, -0.08])
     np.testing.assert_allclose(saturate_error(e, gains, e[5]),
                                [0.002, -0.01, 0.01, 0.0, 0.1, -0.08])
@@ -200,7 +205,7 @@ def test_saturate_error_takes_a_large_yaw_in_on_so3_keeping_the_tilt(yaw):
     turned by ψ/2 about z; saturated, the error is that of R_tilt Rz(±limit), whatever ψ."""
     from drake_gait.impedance import saturate_error
 
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     tilt = Rotation.from_rotvec([0.01, -0.02, 0.0])  # about a horizontal axis: no twist
     R_err = tilt * Rotation.from_euler("z", yaw)  # the swing after the twist, in W
     e = pose_error(RigidTransform(RotationMatrix(R_err.as_matrix()), [0.02, 0, 0]),
@@ -214,7 +219,7 @@ def test_saturate_error_takes_a_large_yaw_in_on_so3_keeping_the_tilt(yaw):
 def test_saturate_error_is_continuous_where_the_yaw_reaches_its_limit():
     from drake_gait.impedance import saturate_error
 
-    gains = ImpedanceGains()
+    gains = ImpedanceGains(PAPER)
     tilt = Rotation.from_rotvec([0.03, 0.02, 0.0])
     e = [pose_error(RigidTransform(RotationMatrix((tilt * Rotation.from_euler("z", yaw))
                                                   .as_matrix()), [0, 0, 0]), RigidTransform())

@@ -37,9 +37,14 @@ def p_TC(hand):
     return np.concatenate(rows)
 
 
+def _controller(hand, config: ControllerConfig, mass: float) -> ManipulationController:
+    return ManipulationController(hand, config.impedance, config.force_qp, mass, config.period,
+                                  config.gait_law.normal_force)
+
+
 def make(hand, p_TC, config=CONFIG, mass=MASS, breaking=-1.0, in_contact=(1, 1, 1, 1), X_WO=None):
     """The controller with every input fixed: object at rest at its desired pose (the origin)."""
-    dut = ManipulationController(hand, config, mass)
+    dut = _controller(hand, config, mass)
     context = dut.CreateDefaultContext()
     dut.GetInputPort("hand_state").FixValue(context, np.r_[Q_GRASP, np.zeros(12)])
     dut.GetInputPort("in_contact").FixValue(context, np.array(in_contact, dtype=float))
@@ -92,7 +97,7 @@ def test_contact_damping_brakes_a_fingertip_sliding_on_the_object(hand, p_TC):
     """With the object turning about z and the hand at rest, each holding fingertip feels
     D (ω × (p_C − p_O)) on top of f*: τ − (J_hᵀ f* + N) is exactly that force through Jᵀ."""
     w = np.array([0.0, 0.0, 0.2])
-    damped = dc.replace(CONFIG, contact_damping=40.0)
+    damped = dc.replace(CONFIG, force_qp=dc.replace(CONFIG.force_qp, contact_damping=40.0))
     out = {}
     for name, config in (("plain", CONFIG), ("damped", damped)):
         dut, context = make(hand, p_TC, config=config)
@@ -121,9 +126,9 @@ def test_forces_balance_the_believed_weight_inside_the_cones(hand, p_TC):
     # The paper's α3 = 1000 against α1 = α2 = 0.01 leaves a slack of ~1e-5 relative.
     np.testing.assert_allclose(wrench, out["F_des"], atol=1e-3 * MASS * G)
     normal = np.einsum("ij,ij->i", f, n_W)
-    assert np.all(normal >= CONFIG.min_normal_force - 1e-6)
+    assert np.all(normal >= CONFIG.force_qp.min_normal_force - 1e-6)
     tangential = np.linalg.norm(f - normal[:, None] * n_W, axis=1)
-    assert np.all(tangential <= CONFIG.friction * normal + 1e-9)
+    assert np.all(tangential <= CONFIG.force_qp.friction * normal + 1e-9)
     assert out["qp_failures"][0] == 0
 
 
@@ -170,10 +175,11 @@ def test_a_finger_under_release_is_capped_at_its_share_of_its_first_load(hand, p
 
 def test_integral_grows_with_a_height_error_and_saturates(hand, p_TC):
     limit = 0.5  # N, small so that the clamp is reached in a few hundred ticks
-    config = dc.replace(CONFIG, integral_limit=[3.0, 3.0, limit, 0.05, 0.05, 0.05])
+    config = dc.replace(CONFIG, impedance=dc.replace(
+        CONFIG.impedance, integral_limit=[3.0, 3.0, limit, 0.05, 0.05, 0.05]))
     e_z = -0.01  # the object sits 1 cm below where it should be
     dut, context = make(hand, p_TC, config=config, X_WO=RigidTransform([0.0, 0.0, e_z]))
-    K, I, T = config.K[2], config.I[2], config.period  # noqa: E741 -- the paper's I^d
+    K, I, T = config.impedance.K[2], config.impedance.I[2], config.period  # noqa: E741 -- the paper's I^d
     simulator = Simulator(dut, context)
     previous = -np.inf
     for k in (0, 1, 2, 10, 100, 200, 300, 600):
@@ -198,19 +204,20 @@ def test_evaluating_twice_does_not_integrate_twice(hand, p_TC):
     np.testing.assert_array_equal(outputs(dut, context)["F_des"], first["F_des"])
     tick(dut, context)
     second = dut.GetOutputPort("F_des").Eval(context)
-    assert second[2] - first["F_des"][2] == pytest.approx(-CONFIG.I[2] * -0.01 * CONFIG.period)
+    I_z = CONFIG.impedance.I[2]
+    assert second[2] - first["F_des"][2] == pytest.approx(-I_z * -0.01 * CONFIG.period)
 
 
 def test_an_object_lagging_its_turn_by_more_than_pi_is_still_turned_forward(hand, p_TC):
     """The desired yaw runs ahead of an object that stalls; past a lag of π the log map sees a
     lead, and only the unwrapped yaw error keeps the torque forward (+z)."""
     dut, context = make(hand, p_TC)
-    K_z = CONFIG.K[5]
+    K_z = CONFIG.impedance.K[5]
     for yaw_d in np.arange(0.25, 4.0, 0.25):  # the object stays at yaw 0
         dut.GetInputPort("X_WOd").FixValue(context, RigidTransform(RotationMatrix.MakeZRotation(
             yaw_d), [0.0, 0.0, 0.0]))
         tau_z = dut.GetOutputPort("F_des").Eval(context)[5]
-        assert tau_z >= K_z * CONFIG.error_limit[5] - 1e-9, yaw_d
+        assert tau_z >= K_z * CONFIG.impedance.error_limit[5] - 1e-9, yaw_d
         tick(dut, context)
     fresh, fresh_context = make(hand, p_TC)
     fresh.GetInputPort("X_WOd").FixValue(fresh_context, RigidTransform(
@@ -273,7 +280,7 @@ def test_non_finite_encoders_hold_the_previous_torque(hand, p_TC):
 
 
 def test_holding_finger_out_of_contact_closes_towards_the_object(hand, p_TC):
-    push = CONFIG.gait_normal_force
+    push = CONFIG.gait_law.normal_force
     other, p_WC, n_W = contacts(p_TC)
     N = other.gravity_compensation()
     s = finger_slice(1)
@@ -303,4 +310,4 @@ def test_holding_finger_out_of_contact_closes_towards_the_object(hand, p_TC):
 
 def test_rejects_a_bad_mass(hand):
     with pytest.raises(ValueError):
-        ManipulationController(hand, CONFIG, 0.0)
+        _controller(hand, CONFIG, 0.0)

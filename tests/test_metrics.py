@@ -12,8 +12,10 @@ from drake_gait.metrics import (
     measured_quality,
     quality_gains,
 )
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import ControllerConfig, QualityConfig
 from drake_gait.systems.quality_analyzer import GAIT, GraspQualityAnalyzer
+
+PERIOD = ControllerConfig().period
 
 
 def _fix(dut, context, q, normal_force, p_TC):
@@ -39,12 +41,12 @@ def test_measured_quality_is_the_analyzers_on_the_same_state(hand, p_TC):
     """The GraspQualityAnalyzer, fed a four-finger hold, then gaiting with its free fingertip
     off the object, computes [Q_h, Q_o, Q]; measured_quality of a log of the same joint angles,
     tactile readings and breaking finger gives the same. A sample with a NaN gives NaN."""
-    config = ControllerConfig(quality_threshold=1.0)  # any Q starts a gait
-    dut = GraspQualityAnalyzer(hand, config)
+    config = QualityConfig(threshold=1.0)  # any Q starts a gait
+    dut = GraspQualityAnalyzer(hand, config, PERIOD, True)
     context = dut.CreateDefaultContext()
     force = np.full(4, 1.5)
     _fix(dut, context, BENCH_POSTURE, force, p_TC)
-    _tick(dut, context, config.period)
+    _tick(dut, context, PERIOD)
     held = dut.GetOutputPort("quality").Eval(context).copy()
     assert np.isfinite(held).all()
     np.testing.assert_allclose(
@@ -52,11 +54,11 @@ def test_measured_quality_is_the_analyzers_on_the_same_state(hand, p_TC):
         rtol=1e-12, atol=1e-15)
 
     while dut.GetOutputPort("mode").Eval(context)[0] != GAIT:
-        _tick(dut, context, config.period)
+        _tick(dut, context, PERIOD)
     k = int(dut.GetOutputPort("breaking_finger").Eval(context)[0])
     force[k] = 0.0  # lifted off: its sphere's centre stands in for its contact point
     _fix(dut, context, BENCH_POSTURE, force, p_TC)
-    _tick(dut, context, config.period)
+    _tick(dut, context, PERIOD)
     gaiting = dut.GetOutputPort("quality").Eval(context).copy()
     assert not np.allclose(gaiting, held)
     np.testing.assert_allclose(
@@ -92,7 +94,7 @@ def test_each_finished_gaits_net_quality_change_is_reported():
 
 
 def test_the_sample_before_a_gait_is_measured_with_the_finger_about_to_break(hand, p_TC):
-    config = ControllerConfig()
+    config = QualityConfig()
     force = np.full(4, 1.5)
     q = BENCH_POSTURE.copy()
     q[3 * 1 + 1] += 0.3  # finger 1 swung aside: the four contacts are no longer alike

@@ -21,6 +21,8 @@ from drake_gait.quality import (
 
 # Unit right triangle in z = 0, counter-clockwise about +z; with (0, 1, 0) a unit square.
 P_UNIT = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+PAPER = (0.99, 0.01, 0.0)
+"""w1, w2 and max_normal_gap of §3's choice as the paper has it (§6.2's weights, no gap rule)."""
 
 
 def _rotation(seed):
@@ -183,7 +185,8 @@ def test_q_o_gradient_hand_worked_edge_and_vertex():
 
 
 def test_overall_quality_hand_worked():
-    assert overall_quality(2.0, -0.5) == pytest.approx(0.99 * 2.0 - 0.01 * 0.5, abs=1e-15)
+    assert overall_quality(2.0, -0.5, 0.99, 0.01) == pytest.approx(0.99 * 2.0 - 0.01 * 0.5,
+                                                                  abs=1e-15)
     assert overall_quality(2.0, -0.5, w1=0.3, w2=0.7) == pytest.approx(0.25, abs=1e-15)
 
 
@@ -341,7 +344,7 @@ def test_quality_rate_weights_manipulability_near_a_limit():
     q = np.array([0.1, 2.0, 2.0])  # joint 0 below the band, towards q_min
     zero_J = np.zeros((3, 3))
     g = quality_rate_gradient(
-        P_UNIT, P_UNIT[0], zero_J, q, q_min, q_max, default_q_thres(q_min, q_max)
+        P_UNIT, P_UNIT[0], zero_J, q, q_min, q_max, default_q_thres(q_min, q_max), 0.99, 0.01
     )
     unweighted = 0.01 * (2.0 - 0.1) / 16.0
     c0 = np.log(1.0 / 0.1) + 1.0
@@ -358,9 +361,9 @@ def test_breaking_finger_is_the_one_near_its_limits():
     q[2] = [0.9, -0.8, 0.1]
     side = 0.05
     square = np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float)
-    assert choose_breaking_finger(q, q_min, q_max, square) == 2
+    assert choose_breaking_finger(q, q_min, q_max, square, *PAPER) == 2
     q[2], q[0] = 0.0, [-0.95, 0.0, 0.0]
-    assert choose_breaking_finger(q, q_min, q_max, square) == 0
+    assert choose_breaking_finger(q, q_min, q_max, square, *PAPER) == 0
 
 
 def test_breaking_finger_skips_the_excluded_fingers():
@@ -369,10 +372,10 @@ def test_breaking_finger_skips_the_excluded_fingers():
     q[2], q[0] = [0.9, -0.8, 0.1], [0.5, 0.5, 0.0]  # finger 2 nearest its limits, then 0
     side = 0.05
     square = np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float)
-    assert choose_breaking_finger(q, q_min, q_max, square, exclude=[2]) == 0
-    assert choose_breaking_finger(q, q_min, q_max, square, exclude=[2, 0]) in (1, 3)
+    assert choose_breaking_finger(q, q_min, q_max, square, *PAPER, exclude=[2]) == 0
+    assert choose_breaking_finger(q, q_min, q_max, square, *PAPER, exclude=[2, 0]) in (1, 3)
     # Excluding every finger leaves the paper's choice.
-    assert choose_breaking_finger(q, q_min, q_max, square, exclude=[0, 1, 2, 3]) == 2
+    assert choose_breaking_finger(q, q_min, q_max, square, *PAPER, exclude=[0, 1, 2, 3]) == 2
 
 
 def test_breaking_finger_leaves_the_biggest_triangle_at_equal_manipulability():
@@ -380,9 +383,9 @@ def test_breaking_finger_leaves_the_biggest_triangle_at_equal_manipulability():
     q = np.full((4, 3), 0.3)
     # Finger 1 sits inside the triangle of the others: without it the hull is unchanged.
     p_W = np.array([[0.0, 0.0, 0.0], [0.02, 0.01, 0.0], [0.06, 0.0, 0.0], [0.03, 0.05, 0.0]])
-    assert choose_breaking_finger(q, q_min, q_max, p_W) == 1
+    assert choose_breaking_finger(q, q_min, q_max, p_W, *PAPER) == 1
     p_W[[1, 3]] = p_W[[3, 1]]
-    assert choose_breaking_finger(q, q_min, q_max, p_W) == 3
+    assert choose_breaking_finger(q, q_min, q_max, p_W, *PAPER) == 3
 
 
 def _on_circle(degrees, radius=0.04):
@@ -411,17 +414,17 @@ def test_max_normal_gap_keeps_a_finger_whose_partners_can_squeeze():
     q = np.zeros((4, 3))
     q[3] = 0.99  # finger 3 at its limits: §3's weighted sum removes it ...
     p_W, n_W = _on_circle([0, 60, 120, 240])
-    assert choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02) == 3
+    assert choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, 0.0) == 3
     # ... leaving three contacts on one half (normals 240° apart); a gap of at most
     # π + 0.1 leaves fingers 0, 1 and 2, and of them the weighted sum removes finger 1 (the
     # others' triangle is equilateral).
-    kept = choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, n_W=n_W,
-                                  max_normal_gap=np.pi + 0.1)
+    kept = choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, max_normal_gap=np.pi + 0.1,
+                                  n_W=n_W)
     assert kept == 1
     # No finger qualifies below 0.5 rad: the smallest gap (finger 1's, 120°) is taken.
     q[1] = 0.99
-    assert choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, n_W=n_W,
-                                  max_normal_gap=0.5) == 1
+    assert choose_breaking_finger(q, q_min, q_max, p_W, 0.98, 0.02, max_normal_gap=0.5,
+                                  n_W=n_W) == 1
 
 
 def test_quality_rate_gradient_uses_the_joint_limit_weights():

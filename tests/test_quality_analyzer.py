@@ -7,7 +7,7 @@ from pydrake.math import RotationMatrix
 from drake_gait import quality
 from drake_gait.bench import BENCH_POSTURE
 from drake_gait.hand import finger_slice
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import ControllerConfig, QualityConfig
 from drake_gait.systems.quality_analyzer import (
     FIRM_CONTACT_FORCE,
     GAIT,
@@ -18,14 +18,16 @@ from drake_gait.systems.quality_analyzer import (
 )
 
 # Above any Q this hand reaches (Q_o is a few 1e-3 m^2, Q_h <= 0): every tick "wants" a gait.
-LOW_QUALITY = dict(quality_threshold=1.0)
-DELTA = ControllerConfig().quality_rate_stop
+LOW_QUALITY = dict(threshold=1.0)
+DELTA = QualityConfig().rate_stop
+PERIOD = ControllerConfig().period
 
 
-def _make(hand, p_TC, gaits=True, gaits_config=True, **config):
-    """The analyzer and its context, every input fixed to a firm four-finger hold."""
-    cfg = ControllerConfig(gaits=gaits_config, **config)
-    dut = GraspQualityAnalyzer(hand, cfg, gaits=gaits)
+def _make(hand, p_TC, gaits=True, **config):
+    """The analyzer and its context, every input fixed to a firm four-finger hold; ``config``
+    changes the scenario's ``controller.quality``."""
+    cfg = QualityConfig(**config)
+    dut = GraspQualityAnalyzer(hand, cfg, PERIOD, gaits)
     context = dut.CreateDefaultContext()
     _set(
         dut,
@@ -67,7 +69,7 @@ def _run_until_mode(dut, context, cfg, mode, max_ticks=1000):
     """Ticks until the mode output is ``mode``; returns the time of the tick that switched."""
     for _ in range(max_ticks):
         t = context.get_time()
-        _tick(dut, context, cfg.period)
+        _tick(dut, context, PERIOD)
         if _out(dut, context, "mode") == mode:
             return t
     raise AssertionError(f"mode {mode} never reached")
@@ -84,14 +86,14 @@ def test_outputs_come_from_state_only(hand, p_TC):
 
 def test_quality_matches_the_quality_module(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC)
-    _tick(dut, context, cfg.period)
+    _tick(dut, context, PERIOD)
 
     q = BENCH_POSTURE
     hand.update(q)
     p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
     k = quality.choose_breaking_finger(
-        q.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC, cfg.w1, cfg.w2
-    )
+        q.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC, cfg.w1, cfg.w2,
+        max_normal_gap=0.0)
     Q_h = quality.hand_manipulability(q, hand.q_min, hand.q_max)
     Q_o = quality.object_grasp_quality(np.delete(p_WC, k, axis=0), p_WC[k])
     expected = [Q_h, Q_o, quality.overall_quality(Q_o, Q_h, cfg.w1, cfg.w2)]
@@ -121,7 +123,7 @@ def test_a_gaiting_finger_in_the_air_counts_at_its_sphere_centre(hand, p_TC):
     in_contact = np.ones(4)
     in_contact[k] = 0.0
     _set(dut, context, in_contact=in_contact, quality_rate=1.0)
-    _tick(dut, context, cfg.period)
+    _tick(dut, context, PERIOD)
     hand.update(BENCH_POSTURE)
     p_WC = np.array([hand.X_WT(i) @ p_TC[3 * i : 3 * i + 3] for i in range(4)])
     Q_o = quality.object_grasp_quality(np.delete(p_WC, k, axis=0), hand.fingertip_positions()[k])
@@ -136,8 +138,8 @@ def test_starts_a_gait_when_quality_is_low_but_not_before_min_hold_time(hand, p_
     hand.update(BENCH_POSTURE)
     p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
     chosen = quality.choose_breaking_finger(
-        BENCH_POSTURE.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC
-    )
+        BENCH_POSTURE.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC,
+        cfg.w1, cfg.w2, max_normal_gap=0.0)
     assert _out(dut, context, "breaking_finger") == chosen
 
 
@@ -145,19 +147,18 @@ def test_starts_a_gait_when_quality_is_low_but_not_before_min_hold_time(hand, p_
     "case",
     [
         dict(gaits=False),
-        dict(config_gaits=False),
         dict(in_contact=[1, 1, 0, 1], normal_force=[1.5, 1.5, 0.0, 1.5]),
         dict(normal_force=[1.5, 1.5, 0.1, 1.5]),  # touching, but not firmly
     ],
-    ids=["gaits_disabled", "config_gaits_false", "finger_out_of_contact", "finger_not_firm"],
+    ids=["gaits_disabled", "finger_out_of_contact", "finger_not_firm"],
 )
 def test_no_start_without_gaits_or_a_firm_four_finger_grasp(hand, p_TC, case):
     case = dict(case)
-    gaits, config_gaits = case.pop("gaits", True), case.pop("config_gaits", True)
-    dut, context, cfg = _make(hand, p_TC, gaits=gaits, **LOW_QUALITY, gaits_config=config_gaits)
+    gaits = case.pop("gaits", True)
+    dut, context, cfg = _make(hand, p_TC, gaits=gaits, **LOW_QUALITY)
     _set(dut, context, **case)
-    for _ in range(round(2 * cfg.min_hold_time / cfg.period)):
-        _tick(dut, context, cfg.period)
+    for _ in range(round(2 * cfg.min_hold_time / PERIOD)):
+        _tick(dut, context, PERIOD)
         assert _out(dut, context, "mode") == HOLD
         assert _out(dut, context, "breaking_finger") == -1
     assert np.isfinite(_out(dut, context, "quality")).all()  # quality is still analysed
@@ -173,8 +174,8 @@ def _posture_choosing_another(hand, p_TC, finger):
             hand.update(q)
             p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
             fresh = quality.choose_breaking_finger(
-                q.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC
-            )
+                q.reshape(4, 3), hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_WC,
+                QualityConfig().w1, QualityConfig().w2, max_normal_gap=0.0)
             if fresh != finger:
                 return q, p_WC
     raise AssertionError(f"no nearby posture makes a finger other than {finger} preferable")
@@ -188,7 +189,7 @@ def test_the_gaiting_finger_continues(hand, p_TC):
     q, p_WC = _posture_choosing_another(hand, p_TC, gaiting)
     _set(dut, context, q=q, quality_rate=1.0)
     for _ in range(20):
-        _tick(dut, context, cfg.period)
+        _tick(dut, context, PERIOD)
         assert _out(dut, context, "breaking_finger") == gaiting
     # ... and Q_o is that of the gaiting finger as the free one.
     Q_o = quality.object_grasp_quality(np.delete(p_WC, gaiting, axis=0), p_WC[gaiting])
@@ -232,8 +233,8 @@ def test_max_normal_gap_passes_over_a_finger_whose_partners_cannot_squeeze(hand,
     assert chosen[0.0] == 3  # §3's rule
     q = BENCH_POSTURE.reshape(4, 3)
     expected = quality.choose_breaking_finger(
-        q, hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_W, cfg.w1, cfg.w2, n_W=n_W,
-        max_normal_gap=3.4)
+        q, hand.q_min.reshape(4, 3), hand.q_max.reshape(4, 3), p_W, cfg.w1, cfg.w2,
+        max_normal_gap=3.4, n_W=n_W)
     assert chosen[3.4] == expected != 3
 
 
@@ -255,7 +256,7 @@ def test_a_firm_contact_below_the_gait_force_ends_the_gait(hand, p_TC):
     k = int(_out(dut, context, "breaking_finger"))
     f_n = np.full(4, 1.5)
     f_n[k] = 0.25
-    assert FIRM_CONTACT_FORCE < f_n[k] < cfg.gait_normal_force / 2
+    assert FIRM_CONTACT_FORCE < f_n[k] < ControllerConfig().gait_law.normal_force / 2
     _set(dut, context, quality_rate=0.0, normal_force=f_n)
     t_stop = _run_until_mode(dut, context, cfg, HOLD)
     assert t_stop - t_start == pytest.approx(cfg.min_gait_time)
@@ -274,8 +275,8 @@ def test_no_stop_while_improving_or_before_the_finger_is_back(hand, p_TC, case):
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
     _run_until_mode(dut, context, cfg, GAIT)
     _set(dut, context, **case)
-    for _ in range(round(3 * cfg.min_gait_time / cfg.period)):
-        _tick(dut, context, cfg.period)
+    for _ in range(round(3 * cfg.min_gait_time / PERIOD)):
+        _tick(dut, context, PERIOD)
         assert _out(dut, context, "mode") == GAIT
 
 
@@ -284,11 +285,11 @@ def test_no_chatter_when_rate_hovers_around_delta(hand, p_TC):
     stop_window, so the gait runs to max_gait_time, and the holds last min_hold_time."""
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY)
     modes, times = [], []
-    for i in range(round(3 * cfg.max_gait_time / cfg.period)):
+    for i in range(round(3 * cfg.max_gait_time / PERIOD)):
         # Q stays below δ_Q throughout; Q̇ flips across δ every tick.
         _set(dut, context, quality_rate=DELTA * (0.5 if i % 2 else 2.0))
         times.append(context.get_time())
-        _tick(dut, context, cfg.period)
+        _tick(dut, context, PERIOD)
         modes.append(_out(dut, context, "mode"))
     modes = np.array(modes)
     switches = np.flatnonzero(np.diff(modes)) + 1
@@ -313,13 +314,13 @@ def test_release_hands_the_load_over_before_the_gait(hand, p_TC):
     shares = [share]
     while _out(dut, context, "mode") == RELEASE:
         t = context.get_time()
-        _tick(dut, context, cfg.period)
+        _tick(dut, context, PERIOD)
         assert _out(dut, context, "breaking_finger") in (-1, k)
         if _out(dut, context, "mode") == RELEASE:
             shares.append(_out(dut, context, "release")[1])
             assert shares[-1] == pytest.approx(1.0 - (t - t_release) / cfg.release_time)
     assert t - t_release == pytest.approx(cfg.release_time)
-    assert np.all(np.diff(shares) < 0.0) and shares[-1] < 2 * cfg.period / cfg.release_time
+    assert np.all(np.diff(shares) < 0.0) and shares[-1] < 2 * PERIOD / cfg.release_time
     assert _out(dut, context, "mode") == GAIT and _out(dut, context, "breaking_finger") == k
     np.testing.assert_array_equal(_out(dut, context, "release"), [-1.0, 0.0])
 
@@ -328,22 +329,22 @@ def test_a_sustained_small_rate_ends_the_gait_after_stop_window(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY, min_gait_time=0.02, stop_window=0.1)
     _set(dut, context, quality_rate=10 * DELTA)
     t_start = _run_until_mode(dut, context, cfg, GAIT)
-    for _ in range(round(0.3 / cfg.period)):  # still gaining: no stop
-        _tick(dut, context, cfg.period)
+    for _ in range(round(0.3 / PERIOD)):  # still gaining: no stop
+        _tick(dut, context, PERIOD)
     assert _out(dut, context, "mode") == GAIT
     t_small = context.get_time()
     _set(dut, context, quality_rate=0.1 * DELTA)
     t_stop = _run_until_mode(dut, context, cfg, HOLD)
-    assert t_stop - t_small == pytest.approx(cfg.stop_window, abs=1.5 * cfg.period)
+    assert t_stop - t_small == pytest.approx(cfg.stop_window, abs=1.5 * PERIOD)
     assert t_small - t_start < cfg.max_gait_time
 
 
 def test_a_rate_fallen_to_a_small_fraction_of_the_gaits_peak_ends_it(hand, p_TC):
-    """Q̇ far above δ but below quality_rate_stop_fraction of the gait's own peak for a whole
+    """Q̇ far above δ but below rate_stop_fraction of the gait's own peak for a whole
     stop_window ends the gait; above that fraction it does not; each gait has its own peak."""
     dut, context, cfg = _make(hand, p_TC, **LOW_QUALITY, min_gait_time=0.02, stop_window=0.1)
     peak = 1000 * DELTA
-    fraction = cfg.quality_rate_stop_fraction
+    fraction = cfg.rate_stop_fraction
     assert fraction > 0.0 and fraction * peak > 10 * DELTA
 
     def gait(rates):
@@ -352,8 +353,8 @@ def test_a_rate_fallen_to_a_small_fraction_of_the_gaits_peak_ends_it(hand, p_TC)
         _run_until_mode(dut, context, cfg, GAIT)
         for rate, seconds in rates:
             _set(dut, context, quality_rate=rate)
-            for _ in range(round(seconds / cfg.period)):
-                _tick(dut, context, cfg.period)
+            for _ in range(round(seconds / PERIOD)):
+                _tick(dut, context, PERIOD)
                 if _out(dut, context, "mode") != GAIT:
                     return context.get_time()
         return None
@@ -363,7 +364,7 @@ def test_a_rate_fallen_to_a_small_fraction_of_the_gaits_peak_ends_it(hand, p_TC)
     # Below it for stop_window: the gait ends, stop_window after the fall.
     t_fall = context.get_time()
     t_end = gait([(0.5 * fraction * peak, 1.0)])
-    assert t_end - t_fall == pytest.approx(cfg.stop_window, abs=2.5 * cfg.period)
+    assert t_end - t_fall == pytest.approx(cfg.stop_window, abs=2.5 * PERIOD)
     # The next gait's peak is its own: the same small Q̇ is its peak and does not end it.
     _set(dut, context, quality_rate=0.5 * fraction * peak)
     assert gait([(0.5 * fraction * peak, 0.5)]) is None
@@ -385,12 +386,12 @@ def test_non_finite_input_keeps_state_and_counts_a_fault(hand, p_TC, bad):
     before = _memory(context)
     outputs = {name: _out(dut, context, name) for name in ("breaking_finger", "mode", "quality")}
     _set(dut, context, **bad)
-    for _ in range(round(2 * cfg.min_gait_time / cfg.period)):
-        _tick(dut, context, cfg.period)
+    for _ in range(round(2 * cfg.min_gait_time / PERIOD)):
+        _tick(dut, context, PERIOD)
     for name, value in outputs.items():
         np.testing.assert_array_equal(_out(dut, context, name), value)
     # Only the fault counter moved: every other group of the state is as it was.
     after = _memory(context)
     changed = [i for i, (b, a) in enumerate(zip(before, after)) if not np.array_equal(b, a)]
     assert len(changed) == 1 and after[changed[0]][0] == _out(dut, context, "faults")
-    assert _out(dut, context, "faults") == round(2 * cfg.min_gait_time / cfg.period)
+    assert _out(dut, context, "faults") == round(2 * cfg.min_gait_time / PERIOD)

@@ -36,7 +36,7 @@ CYLINDER = PACKAGE_DIR.parent / "sim" / "scenarios" / "cylinder.yaml"
 FIGURES = ("pose_error.png", "quality.png", "contact.png", "grasp.png")
 # Gaits start as soon as the hand has held for min_hold_time, so that a 1 s run exercises the
 # gait planner's LP as well as the force QP.
-GAIT_EARLY = "controller.quality_threshold=1000"
+GAIT_EARLY = "controller.quality.threshold=1000"
 
 
 def cli(args):
@@ -100,7 +100,7 @@ BAD_SETS = [
     (["task.duration=.nan"], ("task.duration", "finite")),  # NaN / inf anywhere
     (["object.mass=.inf"], ("object.mass", "finite")),
     (["object.size=[.nan, 0.1]"], "object.size[0]"),
-    (["controller.K=[50, 50, .inf, 10, 10, 2.5]"], "controller.K[2]"),
+    (["controller.impedance.K=[50, 50, .inf, 10, 10, 2.5]"], "controller.impedance.K[2]"),
     (["sensors.tracker_latency=.nan"], "sensors.tracker_latency"),
     (["plant.time_step=-.inf"], "plant.time_step"),
     (["plant.penetration_allowance=.nan"], "plant.penetration_allowance"),
@@ -108,7 +108,7 @@ BAD_SETS = [
     (["disturbance=[{start: 2, end: 1, force: [1, 0, 0]}]"], ("disturbance[0]", "before")),
     (["disturbance=[{start: 1, end: 2, force: [1, 0]}]"], "disturbance[0].force"),
     (["controller.period=0"], "controller.period"),
-    (["controller.K=[1, 2]"], "controller.K"),
+    (["controller.impedance.K=[1, 2]"], "controller.impedance.K"),
     (["plant.contact_model=bogus"], "plant.contact_model"),
     (["seed=-1"], "seed"),
     (["nokey"], "key.path=value"),
@@ -408,7 +408,7 @@ def test_failing_lp_and_qp_fall_back_and_are_counted_with_their_time(monkeypatch
         forced["lp"] += 1
         return self._fail(np.asarray(g, dtype=float), np.asarray(qdot_prev, dtype=float))
 
-    def flaky_qp(self, F_des, p_WC, n_W, p_WO, mu, active, f_min=0.0, f_prev=None, **kwargs):
+    def flaky_qp(self, F_des, p_WC, n_W, p_WO, mu, active, f_min, f_prev=None, **kwargs):
         solution = qp_solve(self, F_des, p_WC, n_W, p_WO, mu, active, f_min, f_prev, **kwargs)
         forced["qp_calls"] += 1
         if forced["qp_calls"] % 4:

@@ -72,6 +72,7 @@ def test_refuses_to_overwrite_a_run(short_run, capsys):
     (["run", str(CYLINDER), "--out", "x", "--set", "object.mass=-2"], "object.mass"),
     (["run", str(CYLINDER)], "--out"),
     (["fly"], "invalid choice"),
+    (["run", str(CYLINDER), "--out", "x", "--preset", "bogus"], "--preset"),
 ])
 def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "drake_gait.cli", *args], cwd=tmp_path,
@@ -79,6 +80,20 @@ def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_preset_is_laid_under_the_scenario_and_the_overrides(tmp_path):
+    """--preset paper: the resolved scenario a run writes has the preset's values, and the
+    --set values over them."""
+    from drake_gait.scenario import load_scenario, preset_scenario
+
+    out = tmp_path / "run"
+    assert main(["run", str(CYLINDER), "--out", str(out), "--preset", "paper", "--no-recording",
+                 "--set", "task.duration=0.05", "--set", "controller.gait_lp.sigma=0.003"]) == 0
+    s = load_scenario(out / "scenario.yaml")
+    paper = preset_scenario("paper").controller
+    assert s.preset == "paper" and s.controller.gait_lp.sigma == 0.003
+    assert s.controller.impedance == paper.impedance and s.controller.quality == paper.quality
 
 
 def test_gait_metrics_come_from_the_logged_quality_rate():

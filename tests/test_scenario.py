@@ -1,8 +1,22 @@
+import ast
+import dataclasses as dc
+import inspect
+
+import numpy as np
 import pytest
 
-from drake_gait.scenario import ObjectConfig, Scenario, ScenarioError, load_scenario
+from drake_gait import PACKAGE_DIR, scenario
+from drake_gait.scenario import (
+    ControllerConfig,
+    ObjectConfig,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    preset_scenario,
+)
 
 SCENARIOS = ["cylinder.yaml", "ellipsoid.yaml", "cylinder_no_gaits.yaml"]
+SCENARIOS_DIR = PACKAGE_DIR.parent / "sim" / "scenarios"
 
 
 def test_defaults_are_the_papers_cylinder_task():
@@ -28,9 +42,7 @@ def test_partial_file_keeps_other_defaults(tmp_path):
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_shipped_scenarios_load(name):
-    from drake_gait import PACKAGE_DIR
-
-    s = load_scenario(PACKAGE_DIR.parent / "sim" / "scenarios" / name)
+    s = load_scenario(SCENARIOS_DIR / name)
     assert s.task.lift == 0.011 and s.task.yaw_rate == 0.2
     assert s.task.duration * s.task.yaw_rate >= 4 * 3.14159  # two full turns of command
     assert s.controller.gaits == (name != "cylinder_no_gaits.yaml")
@@ -90,10 +102,11 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["object.mass=2"], "object.mass"),
     (["object.friction=3"], "object.friction"),
     (["plant.discrete_contact_approximation=fast"], "plant.discrete_contact_approximation"),
-    (["controller.Kv=[1, 1]"], "controller.Kv"),
-    (["controller.pyramid_edges=2"], "controller.pyramid_edges"),
-    (["controller.sigma_brake=0.001"], "controller.sigma_brake"),
-    (["controller.quality_rate_stop_fraction=1"], "controller.quality_rate_stop_fraction"),
+    (["controller.gait_law.Kv=[1, 1]"], "controller.gait_law.Kv"),
+    (["controller.force_qp.pyramid_edges=2"], "controller.force_qp.pyramid_edges"),
+    (["controller.gait_lp.sigma_brake=0.001"], "controller.gait_lp.sigma_brake"),
+    (["controller.quality.rate_stop_fraction=1"],
+     "controller.quality.rate_stop_fraction"),
     (["object.com_offset=[0.01, 0]"], "object.com_offset"),
     (["object.com_offset=[0, 0, 0.051]"], "object.com_offset"),  # above the 10 cm cylinder
     (["object.com_offset=[0.025, 0.02, 0]"], "object.com_offset"),  # beside it (r 3 cm)
@@ -106,6 +119,14 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["controller.object_mass="], "controller.object_mass"),
     (["actuator.time_constant=-1"], "actuator.time_constant"),
     (["task.lift=-0.01"], "task.lift"),
+    (["controller.torque_loop.ki=-1"], "controller.torque_loop.ki"),
+    (["controller.quality.gait_rest=4"], "controller.quality.gait_rest"),
+    (["controller.pose_filter_gain=0"], "controller.pose_filter_gain"),
+    (["controller.impedance.error_limit=[1, 1, 1, 1, 1, -1]"], "controller.impedance.error_limit"),
+    (["controller.quality.w1=true"], "controller.quality.w1"),
+    (["preset=bogus"], "preset"),
+    (["preset=[paper]"], "preset"),
+    (["seed=-1"], "seed"),
 ])
 def test_bad_input_names_the_field(overrides, field):
     with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
@@ -166,3 +187,95 @@ def test_set_values_are_one_yaml_value_each():
         load_scenario(None, ["controller.object_mass=0.4", "controller.object_mass="])
     s = load_scenario(None, ["plant.time_step=5e-4", "controller.gaits=false"])
     assert s.plant.time_step == 0.0005 and s.controller.gaits is False
+
+
+def test_a_name_from_before_the_sections_points_to_its_section():
+    with pytest.raises(ScenarioError, match=r"^controller\.sigma: unknown key; .*did you mean "
+                                            r"controller\.gait_lp\.sigma\?"):
+        load_scenario(None, ["controller.sigma=0.003"])
+
+
+def test_every_check_is_declared_beside_its_field():
+    """validate() walks the checks the fields declare: a bad value of any of them is named by
+    its full path, whatever section it is in."""
+    controller = ControllerConfig()
+    checked = 0
+    for section in dc.fields(controller):
+        value = getattr(controller, section.name)
+        for f in dc.fields(value) if dc.is_dataclass(value) else ():
+            if not f.metadata.get("checks"):
+                continue
+            bad = getattr(value, f.name)
+            bad = [-1.0] * len(bad) if isinstance(bad, list) else -1
+            s = Scenario()
+            setattr(getattr(s.controller, section.name), f.name, bad)
+            with pytest.raises(ScenarioError, match=rf"^controller\.{section.name}\.{f.name}: "):
+                scenario.validate(s)
+            checked += 1
+    assert checked >= 25
+
+
+# --- the paper preset -------------------------------------------------------------------------
+
+def _paper_values_in_docstrings():
+    """(section, field, value) of every controller field whose docstring names the paper's
+    value: "0 is the paper's ..." or "false is the paper's ...". """
+    sections = {getattr(f.type, "__name__", None): f.name for f in dc.fields(ControllerConfig)}
+    tree = ast.parse(inspect.getsource(scenario))
+    named = []
+    for node in tree.body:
+        if not (isinstance(node, ast.ClassDef) and node.name in sections):
+            continue
+        for field, doc in zip(node.body, node.body[1:]):
+            if not (isinstance(field, ast.AnnAssign) and isinstance(doc, ast.Expr)
+                    and isinstance(doc.value, ast.Constant)):
+                continue
+            text = " ".join(doc.value.value.split())
+            for word, value in (("0", 0), ("false", False)):
+                if f"{word} is the paper's" in text:
+                    named.append((sections[node.name], field.target.id, value))
+    return named
+
+
+def test_the_paper_preset_is_section_6_2_with_every_extension_off():
+    c = preset_scenario("paper").controller
+    assert (c.quality.w1, c.quality.w2, c.quality.rate_stop) == (0.99, 0.01, 1e-5)
+    assert (c.gait_lp.qdot_max, c.gait_lp.sigma) == (1.0, 0.002)
+    assert (c.gait_law.Kv, c.gait_law.Kf) == ([0.1] * 3, [1.0] * 3)
+    assert c.force_qp.alpha == [0.01, 0.01, 1000.0]
+    np.testing.assert_allclose(c.impedance.K, 50 * np.array([1, 1, 1, 0.2, 0.2, 0.05]))
+    np.testing.assert_allclose(c.impedance.B, 5 * np.array([1, 1, 1, 0.02, 0.02, 0.005]))
+    np.testing.assert_allclose(c.impedance.I, 50 * np.array([1, 1, 1, 0.02, 0.02, 0.005]))
+    off = _paper_values_in_docstrings()
+    assert len(off) >= 11
+    for section, name, value in off:
+        assert getattr(getattr(c, section), name) == value, f"{section}.{name}"
+    # It is the controller's alone.
+    for section in ("object", "task", "sensors", "actuator", "disturbance", "seed"):
+        assert getattr(preset_scenario("paper"), section) == getattr(Scenario(), section)
+
+
+def test_a_preset_lies_under_the_files_values_and_the_overrides(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("preset: paper\ncontroller:\n  gait_lp: {sigma: 0.003}\n")
+    paper, defaults = preset_scenario("paper").controller, ControllerConfig()
+    s = load_scenario(path, ["controller.impedance.K=[1, 1, 1, 1, 1, 1]"])
+    assert s.preset == "paper"
+    assert s.controller.gait_lp.sigma == 0.003  # the file's
+    assert s.controller.gait_lp.qdot_max == paper.gait_lp.qdot_max != defaults.gait_lp.qdot_max
+    assert s.controller.impedance.K == [1.0] * 6  # the override's
+    assert s.controller.impedance.B == paper.impedance.B
+    # The command line's preset (--preset is an override) wins over the file's; "" is none.
+    s = load_scenario(path, ["preset=''"])
+    assert s.preset == "" and s.controller.gait_lp.sigma == 0.003
+    assert s.controller.quality == defaults.quality
+    s = load_scenario(None, ["preset=paper"])
+    assert s.preset == "paper" and s.controller == paper
+
+
+def test_cylinder_paper_is_the_cylinder_with_the_paper_preset():
+    paper = load_scenario(SCENARIOS_DIR / "cylinder_paper.yaml")
+    tuned = load_scenario(SCENARIOS_DIR / "cylinder.yaml", ["preset=paper"])
+    assert paper.preset == "paper"
+    for section in ("object", "task", "controller", "sensors", "actuator", "disturbance"):
+        assert getattr(paper, section) == getattr(tuned, section), section

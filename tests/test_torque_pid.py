@@ -1,5 +1,7 @@
 """The torque loop: motor lag, PID tracking against it, and the command mux."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -7,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource
 
 from drake_gait.hand import finger_slice
-from drake_gait.scenario import ActuatorConfig, ControllerConfig
+from drake_gait.scenario import ActuatorConfig, ControllerConfig, TorqueLoopConfig
 from drake_gait.systems.torque_pid import (
     ActuatorModel,
     TorqueCommandMux,
@@ -21,12 +23,12 @@ CONTROLLER = ControllerConfig()
 
 
 def test_ports_are_named():
-    actuator = ActuatorModel(12, ACTUATOR.time_constant, H)
+    actuator = ActuatorModel(ACTUATOR, H, 0)
     assert actuator.get_name() == "ActuatorModel"
     assert actuator.GetInputPort("u").size() == 12
     assert actuator.GetOutputPort("tau").size() == 12
     assert actuator.GetOutputPort("tau_measured").size() == 12
-    pid = TorquePid(12, 1.0, 50.0, 0.0, H)
+    pid = TorquePid(TorqueLoopConfig(kp=1.0, ki=50.0, kd=0.0), H)
     assert pid.get_name() == "TorquePid"
     assert pid.GetInputPort("tau_cmd").size() == pid.GetInputPort("tau_measured").size() == 12
     assert pid.GetOutputPort("u").size() == 12
@@ -36,7 +38,7 @@ def test_ports_are_named():
 
 def test_actuator_step_response_is_the_exact_first_order_lag():
     T = ACTUATOR.time_constant
-    dut = ActuatorModel(12, T, H)
+    dut = ActuatorModel(ACTUATOR, H, 0)
     context = dut.CreateDefaultContext()
     u = np.linspace(-1.0, 2.0, 12)
     dut.GetInputPort("u").FixValue(context, u)
@@ -57,7 +59,7 @@ def test_torque_sensor_noise_has_the_configured_deviation_and_seed():
     sigma = 0.01
 
     def run(seed, steps=400):
-        dut = ActuatorModel(12, ACTUATOR.time_constant, H, torque_sensor_noise=sigma, seed=seed)
+        dut = ActuatorModel(dc.replace(ACTUATOR, torque_sensor_noise=sigma), H, seed)
         context = dut.CreateDefaultContext()
         dut.GetInputPort("u").FixValue(context, np.ones(12))
         simulator = Simulator(dut, context)
@@ -79,7 +81,7 @@ def test_torque_sensor_noise_has_the_configured_deviation_and_seed():
 
 def test_pid_law():
     kp, ki, kd = 2.0, 50.0, 0.001
-    dut = TorquePid(12, kp, ki, kd, H)
+    dut = TorquePid(TorqueLoopConfig(kp=kp, ki=ki, kd=kd), H)
     context = dut.CreateDefaultContext()
     cmd = np.linspace(0.1, 0.3, 12)
     measured = 0.5 * cmd
@@ -101,8 +103,8 @@ def _closed_loop(ki, cmd, offset):
     """TorquePid driving ActuatorModel, with a constant torque lost between them (e.g. friction
     in the transmission), so that the feed-forward alone would leave an error."""
     builder = DiagramBuilder()
-    pid = builder.AddSystem(TorquePid(12, CONTROLLER.torque_kp, ki, CONTROLLER.torque_kd, H))
-    actuator = builder.AddSystem(ActuatorModel(12, ACTUATOR.time_constant, H))
+    pid = builder.AddSystem(TorquePid(dc.replace(CONTROLLER.torque_loop, ki=ki), H))
+    actuator = builder.AddSystem(ActuatorModel(ACTUATOR, H, 0))
     loss = builder.AddSystem(Adder(2, 12))
     source = builder.AddSystem(ConstantVectorSource(cmd))
     disturbance = builder.AddSystem(ConstantVectorSource(-offset * np.ones(12)))
@@ -124,14 +126,14 @@ def _closed_loop(ki, cmd, offset):
 def test_pid_tracks_a_step_with_zero_steady_state_error():
     cmd = np.linspace(-0.2, 0.3, 12)
     offset = 0.02
-    tau = _closed_loop(CONTROLLER.torque_ki, cmd, offset)
+    tau = _closed_loop(CONTROLLER.torque_loop.ki, cmd, offset)
     np.testing.assert_allclose(tau[-1], cmd, atol=1e-6)
     # It settles (a stable loop), within a fraction of a second at the scenario's gains.
     assert np.abs(tau[500:] - cmd).max() < 1e-3 * np.abs(cmd).max() + 1e-4
     # Without the integral the lost torque stays lost: the test above needs the I term.
     no_integral = _closed_loop(0.0, cmd, offset)
     np.testing.assert_allclose(
-        cmd - no_integral[-1], offset / (1 + CONTROLLER.torque_kp), rtol=1e-6
+        cmd - no_integral[-1], offset / (1 + CONTROLLER.torque_loop.kp), rtol=1e-6
     )
 
 

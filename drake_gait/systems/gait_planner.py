@@ -19,7 +19,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 from drake_gait import quality
 from drake_gait.gait_lp import GaitLp, orthonormal_rows
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel, finger_slice
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import GaitLawConfig, GaitLpConfig, QualityConfig
 from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.timing import TickTimer
 
@@ -71,39 +71,41 @@ _IDLE_MEMORY = np.array([0.0, 0.0, 0.0, -1.0])
 class FingerGaitPlanner(LeafSystem):
     """LP (8) and the velocity-force law (9) for the breaking finger I_b.
 
-    For I_b >= 0, each evaluation (cached per context):
+    ``quality_config``, ``lp_config`` and ``law_config`` are the scenario's
+    ``controller.quality`` (eq. (7)'s weights), ``controller.gait_lp`` and
+    ``controller.gait_law``. For I_b >= 0, each evaluation (cached per context):
 
     - J = J(q_Ib), the translational Jacobian of the fingertip point at the tactile contact
       location (the sphere's centre when the fingertip is not in contact);
     - g from eq. (7) (``quality.quality_rate_gradient``) with the other three tactile contact
       points as the static ones and p_free the fingertip's contact point (sphere centre when
-      not in contact), as in ``GraspQualityAnalyzer``; with ``config.turn_lead_time`` > 0 (an
-      extension) the static ones as they were that long ago, had they turned with the desired
-      angular velocity (``quality.turned_back`` about the four contacts' centroid);
+      not in contact), as in ``GraspQualityAnalyzer``; with ``quality_config.turn_lead_time``
+      > 0 (an extension) the static ones as they were that long ago, had they turned with the
+      desired angular velocity (``quality.turned_back`` about the four contacts' centroid);
     - n_Ib: the tactile normal when in contact, else the unit vector from the fingertip centre
       towards the centroid of the other three contact points — inferred from the hand alone;
     - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
       q̇_prev is the previous tick's command of the *same* finger (zeros after I_b changed).
-      With ``config.sigma_brake`` > 0 (an extension) a joint slows towards rest by up to that
-      much per tick (``GaitLp.solve``).
-      With ``config.finger_clearance`` > 0 (an extension) LP (8) also has clearance rows that
-      keep the fingertip from closing on the other fingertips (``_clearance``).
+      With ``lp_config.sigma_brake`` > 0 (an extension) a joint slows towards rest by up to
+      that much per tick (``GaitLp.solve``).
+      With ``lp_config.finger_clearance`` > 0 (an extension) LP (8) also has clearance rows
+      that keep the fingertip from closing on the other fingertips (``_clearance``).
       On failure the finger does not keep its last velocity: q̇_des moves from q̇_prev
       towards zero by σ per tick, and the failure is counted;
     - eq. (9) plus gravity compensation:
       τ_Ib = K_v∘(q̇_des − q̇_act) + K_f∘(Jᵀ n_Ib) (f_des − f_act) + N_Ib(q),
-      f_des = ``config.gait_normal_force``, f_act the fingertip's tactile normal force. The
+      f_des = ``law_config.normal_force``, f_act the fingertip's tactile normal force. The
       paper's (9) has no gravity term, but its §5 torque τ = J_hᵀ f* + N(q) has, and (9)
       replaces that torque for finger I_b; without N_Ib the finger would sag by N/K_v.
-      With ``config.grasp_plane_stiffness`` > 0 (an extension) also −k d Jᵀ n_p: a spring that
-      pulls the fingertip back onto the grasp plane (``_grasp_plane``: square to the tracked
+      With ``law_config.grasp_plane_stiffness`` > 0 (an extension) also −k d Jᵀ n_p: a spring
+      that pulls the fingertip back onto the grasp plane (``_grasp_plane``: square to the tracked
       object's z axis n_p, at the height the first gait found the grasp at; d the fingertip's
       signed distance from it).
 
     With I_b < 0 (all four hold) τ = 0, q̇_des = 0 and Q̇ = NaN. A non-finite input while
     gaiting counts as a failure: τ = 0, q̇_des ramps towards zero, Q̇ = NaN.
 
-    The periodic update (every ``config.period``) stores q̇_des, I_b, the failure count and
+    The periodic update (every ``period``) stores q̇_des, I_b, the failure count and
     (once, at the first gait) the grasp plane's height; the outputs are computed from the
     inputs and that memory, so they serve the plant at every step between two ticks without
     moving q̇_prev more than once per tick.
@@ -129,21 +131,22 @@ class FingerGaitPlanner(LeafSystem):
     Ports: ``hand_state`` (24) [q, v]; ``in_contact`` (4) 0/1; ``normal_force`` (4) N;
     ``p_TC`` (12) the tactile contact locations in the fingertip frames; ``breaking_finger``
     (1) I_b from the analyzer, −1 when none; ``V_WOd`` the desired spatial velocity of the
-    object (the task's command, read only for ``config.turn_lead_time``); ``X_WO`` the tracked
-    object pose (read only for the grasp plane). ``tau`` (12) N·m;
+    object (the task's command, read only for ``quality_config.turn_lead_time``); ``X_WO`` the
+    tracked object pose (read only for the grasp plane). ``tau`` (12) N·m;
     ``qdot_des`` (3) rad/s; ``quality_rate`` (1) g·q̇_des; ``last_quality_rate`` (1) the Q̇ of
     the last tick, held until the next (what a log should record: the value the analyzer acted
     on, without planning again at the logger's time); ``lp_failures`` (1) failed ticks so far.
     """
 
-    def __init__(self, hand: HandModel, config: ControllerConfig, timer: TickTimer | None = None):
+    def __init__(self, hand: HandModel, quality_config: QualityConfig, lp_config: GaitLpConfig,
+                 law_config: GaitLawConfig, period: float, timer: TickTimer | None = None):
         super().__init__()
         self._hand = hand
-        self._config = config
+        self._quality, self._bounds, self._law = quality_config, lp_config, law_config
         self._timer = timer
         # Per-joint gains of (9), as floats (the tick's torque is float arithmetic).
-        self._Kv = np.broadcast_to(np.asarray(config.Kv, dtype=float), (N_JOINTS,)).tolist()
-        self._Kf = np.broadcast_to(np.asarray(config.Kf, dtype=float), (N_JOINTS,)).tolist()
+        self._Kv = np.broadcast_to(np.asarray(law_config.Kv, dtype=float), (N_JOINTS,)).tolist()
+        self._Kf = np.broadcast_to(np.asarray(law_config.Kf, dtype=float), (N_JOINTS,)).tolist()
         self._lp = GaitLp()
         n_q = N_FINGERS * N_JOINTS
         self._others = [[i for i in range(N_FINGERS) if i != k] for k in range(N_FINGERS)]
@@ -174,7 +177,7 @@ class FingerGaitPlanner(LeafSystem):
             ),
             prerequisites_of_calc={self.all_sources_ticket()},
         )
-        self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
         from_tick = {self._tick.ticket()}
         self.DeclareVectorOutputPort("tau", n_q, self._calc_tau, prerequisites_of_calc=from_tick)
@@ -224,7 +227,7 @@ class FingerGaitPlanner(LeafSystem):
         x = self._state(context)
         same_finger = int(x[_FINGER]) == k
         qdot_prev = x[_QDOT] if same_finger else np.zeros(3)
-        cfg = self._config
+        lp, law = self._bounds, self._law
 
         hand_state = self._hand_state.Eval(context)
         in_contact = self._in_contact.Eval(context)
@@ -246,12 +249,13 @@ class FingerGaitPlanner(LeafSystem):
         p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call
         q_min, q_max = self._q_min[k], self._q_max[k]
         p_aim = p_static
-        if cfg.turn_lead_time > 0.0:
+        weights = self._quality
+        if weights.turn_lead_time > 0.0:
             omega = self._V_WOd.Eval(context).rotational()
             centre = p_W.sum(axis=0) * (1.0 / N_FINGERS)  # np.mean costs ~3 µs more
-            p_aim = quality.turned_back(p_static, centre, omega, cfg.turn_lead_time)
+            p_aim = quality.turned_back(p_static, centre, omega, weights.turn_lead_time)
         g = quality.quality_rate_gradient(
-            p_aim, p_W[k], J, q[s], q_min, q_max, self._q_thres[k], cfg.w1, cfg.w2)
+            p_aim, p_W[k], J, q[s], q_min, q_max, self._q_thres[k], weights.w1, weights.w2)
         if touching:
             n = n_W[k]
         else:
@@ -265,7 +269,7 @@ class FingerGaitPlanner(LeafSystem):
         rows = a[None, :]
         X_WO = self._X_WO.Eval(context)
         n_plane, grasp_height = self._grasp_plane(context, X_WO, p_static)
-        if cfg.keep_grasp_plane:
+        if lp.keep_grasp_plane:
             # Extension: the fingertip also moves parallel to the grasp plane. Q_o (2) sees only
             # the projection onto the holding contacts' plane (near the grasp plane), so without
             # this row the LP's vertex drifts the fingertip along its normal (down the cylinder,
@@ -278,10 +282,10 @@ class FingerGaitPlanner(LeafSystem):
         qdot_prev = qdot_prev - basis.T @ (basis @ qdot_prev)
 
         if touching:
-            clearance = self._clearance(k, v) if cfg.finger_clearance > 0.0 else None
+            clearance = self._clearance(k, v) if lp.finger_clearance > 0.0 else None
             sol = self._lp.solve(
-                g, rows, qdot_prev, -cfg.qdot_max, cfg.qdot_max, cfg.sigma, clearance,
-                cfg.sigma_brake)
+                g, rows, qdot_prev, -lp.qdot_max, lp.qdot_max, lp.sigma, lp.sigma_brake,
+                clearance)
             failed = not sol.success
             qdot_des = sol.qdot_des if sol.success else self._ramp(qdot_prev)
         else:
@@ -298,19 +302,19 @@ class FingerGaitPlanner(LeafSystem):
         # rad in one gait, in all 10 runs of the headline campaign that fell short of a turn.
         # Without it such stuck gaits fell from 3.8 % to 0.7 % of the campaign's gaits, and
         # fingertips were off the surface no more often — measured.)
-        f_error = cfg.gait_normal_force - float(f_n[k])
+        f_error = law.normal_force - float(f_n[k])
         i = N_JOINTS * k
         terms = zip(self._Kv, self._Kf, qdot_des.tolist(), v[s].tolist(), a.tolist(),
                     hand.gravity_compensation()[s].tolist())
         tau_k = [kv * (qd - vj) + kf * aj * f_error + N for kv, kf, qd, vj, aj, N in terms]
-        if cfg.grasp_plane_stiffness > 0.0:
+        if law.grasp_plane_stiffness > 0.0:
             # Extension of (9): a spring along the plane's normal pulls the fingertip back onto
             # the grasp plane. The velocity row above plans no motion off the plane, but (9)'s
             # soft K_v does not hold the finger to the plan: friction from the turning object
             # pushed the fingertip up the cylinder by up to 16 mm in a gait, and the grasp
             # climbed to the cylinder's top edge in 58 s (measured).
             offset = n_plane @ (p_W[k] - X_WO.translation()) - grasp_height
-            pull = cfg.grasp_plane_stiffness * offset
+            pull = law.grasp_plane_stiffness * offset
             tau_k = [t - pull * jn for t, jn in zip(tau_k, (J.T @ n_plane).tolist())]
         tau = np.zeros(n_q)
         tau[i : i + N_JOINTS] = tau_k
@@ -335,7 +339,7 @@ class FingerGaitPlanner(LeafSystem):
     def _clearance(self, k: int, v: np.ndarray):
         """The clearance rows of LP (8) for gaiting finger k (an extension), or None.
 
-        Fingertip spheres of radius r closer than 2r + ``config.finger_clearance`` have touched
+        Fingertip spheres of radius r closer than 2r + ``lp_config.finger_clearance`` have touched
         (the measured precursor of most drops: a relocating fingertip backs into its trailing
         neighbour, whose tactile sensor then reads a fingertip for the object). For each other
         fingertip j the centre distance d may shrink only as fast as a braking fingertip can
@@ -343,9 +347,9 @@ class FingerGaitPlanner(LeafSystem):
         from j to k, v_j fingertip j's measured velocity and b = _CLEARANCE_BRAKING. The bound
         is capped at 0 (below).
         """
-        hand, cfg = self._hand, self._config
+        hand = self._hand
         p_WT = hand.fingertip_frames()[0]
-        d_min = 2.0 * FINGERTIP_RADIUS + cfg.finger_clearance
+        d_min = 2.0 * FINGERTIP_RADIUS + self._bounds.finger_clearance
         J_tips = hand.jacobian_at_tips()
         others = self._others[k]
         offset = p_WT[k] - p_WT[others]  # (3, 3): from each other fingertip j to k
@@ -366,7 +370,7 @@ class FingerGaitPlanner(LeafSystem):
 
     def _ramp(self, qdot_prev):
         """One tick of (8d)'s rate limit from qdot_prev towards rest."""
-        sigma = self._config.sigma
+        sigma = self._bounds.sigma
         return qdot_prev - np.clip(qdot_prev, -sigma, sigma)
 
     def _update(self, context, discrete_state):

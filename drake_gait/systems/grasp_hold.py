@@ -12,6 +12,12 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_gait.systems.desired_motion import lift_profile
 
+HOLD_SQUEEZE = 0.006
+"""How deep inside the surface the hold posture's fingertip targets lie (m)."""
+HOLD_STIFFNESS = 5.0
+"""Joint stiffness of the hold (N·m/rad); damping is 1/20 of it. The baseline's own tuning,
+not the scenario's: no scenario runs it, only the benchmark (``controller="hold"``)."""
+
 
 class GraspHoldReference(LeafSystem):
     """Desired hand state [q_d, v_d] blending the resting and the lifted squeeze postures.

@@ -29,7 +29,7 @@ from drake_gait.impedance import (
     velocity_error,
     yaw_error,
 )
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import ForceQpConfig, ImpedanceConfig
 from drake_gait.systems.timing import TickTimer
 
 N_Q = N_FINGERS * N_JOINTS
@@ -94,7 +94,8 @@ def _all_finite(*arrays) -> bool:
 class ManipulationController(LeafSystem):
     """Joint torques that make the object follow the desired motion (the paper's §5).
 
-    Every tick (``config.period``):
+    ``impedance`` and ``force_qp`` are the scenario's ``controller.impedance`` and
+    ``controller.force_qp``. Every tick (``period``):
 
     1. Impedance with the integral term, eq. (11) with ``M^d = M_o`` and (12b):
        ``F_des = [m a_des; 0] + [0, 0, m g, 0, 0, 0] - B ė - K e - I ∫e``, with ``e`` the tracked
@@ -102,22 +103,23 @@ class ManipulationController(LeafSystem):
        controller believes) and ``g`` the hand model's gravity. ``∫e`` is advanced by
        ``e · period`` and clamped (:func:`~drake_gait.impedance.integrate_error`).
     2. The force QP (12) over the contacts the tactile sensors infer
-       (:meth:`~drake_gait.hand.HandModel.surface_points`), with μ = ``config.friction``,
-       ``config.pyramid_edges``, ``config.alpha``, the squeeze margin
-       ``config.min_normal_force`` and the previous tick's f* as f_prev. A finger takes part
+       (:meth:`~drake_gait.hand.HandModel.surface_points`), with μ = ``force_qp.friction``,
+       ``force_qp.pyramid_edges``, ``force_qp.alpha``, the squeeze margin
+       ``force_qp.min_normal_force`` and the previous tick's f* as f_prev. A finger takes part
        when it is in contact and is not the breaking finger I_b. A finger under release (the
        analyzer's RELEASE, an extension) is capped at its share of the normal force it carried
        when the release began: the other three take its load over before it lifts off.
     3. ``τ_k = J_k(q, p_TC_k)ᵀ f*_k + N_k(q)`` for each finger in the QP (plus
-       ``J_kᵀ D (v_obj − J_k q̇_k)`` with ``D = config.contact_damping`` > 0, an extension: see
-       ``ControllerConfig``). The breaking finger gets τ = 0 (the gait planner commands it,
+       ``J_kᵀ D (v_obj − J_k q̇_k)`` with ``D = force_qp.contact_damping`` > 0, an extension: see
+       ``ForceQpConfig``). The breaking finger gets τ = 0 (the gait planner commands it,
        through the TorqueCommandMux). A holding
-       finger out of contact pushes with ``config.gait_normal_force`` along the last inward
+       finger out of contact pushes with ``closing_force`` (the scenario's
+       ``controller.gait_law.normal_force``, (9)'s f_des) along the last inward
        normal it sensed (towards the tracked object origin if it never touched) plus its
        gravity torque, so that it closes on the object again.
 
     Outputs are computed once per context (one cache entry) from the inputs and the discrete
-    state; the periodic update, at ``config.period`` with offset 0, evaluates that same entry
+    state; the periodic update, at ``period`` with offset 0, evaluates that same entry
     and stores ``∫e``, f*, the last normals, τ, F_des and the failure count. A tick whose QP
     fails or whose inputs are not finite keeps the previous forces (f = f_prev, ``∫e`` held)
     and counts a failure; if the hand's own inputs are not finite it holds the previous τ.
@@ -146,21 +148,25 @@ class ManipulationController(LeafSystem):
     def __init__(
         self,
         hand: HandModel,
-        config: ControllerConfig,
+        impedance: ImpedanceConfig,
+        force_qp: ForceQpConfig,
         object_mass: float,
+        period: float,
+        closing_force: float,
         timer: TickTimer | None = None,
     ):
         super().__init__()
         if not (np.isfinite(object_mass) and object_mass > 0):
             raise ValueError(f"object_mass must be a positive number, got {object_mass}")
         self._hand = hand
-        self._config = config
+        self._force_qp = force_qp
+        self._closing_force = float(closing_force)
         self._mass = float(object_mass)
-        self._period = float(config.period)
-        self._gains = ImpedanceGains.from_config(config)
+        self._period = float(period)
+        self._gains = ImpedanceGains(impedance)
         self._gravity = -float(hand.plant.gravity_field().gravity_vector()[2])
         # The QP's coefficients are per-solve scratch; f_prev lives in the discrete state.
-        self._qp = ContactForceQp(N_FINGERS, config.pyramid_edges, config.alpha)
+        self._qp = ContactForceQp(force_qp, N_FINGERS)
         self._timer = timer
 
         self._hand_state = self.DeclareVectorInputPort("hand_state", 2 * N_Q)
@@ -258,7 +264,7 @@ class ManipulationController(LeafSystem):
             F_des = impedance_wrench(
                 e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
             )
-            c = self._config
+            c = self._force_qp
             k_r = round(float(release[0]))
             f_max = None
             if 0 <= k_r < N_FINGERS and active[k_r]:
@@ -280,7 +286,7 @@ class ManipulationController(LeafSystem):
         last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
         J = hand.contact_jacobians(p_TC)
         force = np.where(active[:, None], f, 0.0)  # f*_k of the fingers in the QP, else 0
-        if object_ok and self._config.contact_damping > 0.0:
+        if object_ok and self._force_qp.contact_damping > 0.0:
             # Slip damping: a viscous force on each holding fingertip towards the velocity of
             # the object's point it touches (tracked twist), so a fingertip that slides on the
             # object is braked rather than carried on by its own inertia.
@@ -288,7 +294,7 @@ class ManipulationController(LeafSystem):
             r = p_WC - p_WO
             v_obj = V_WO.translational() + r @ _skew(-w)  # w × r, row by row
             v_tip = (J @ x[N_Q:].reshape(N_FINGERS, N_JOINTS, 1))[:, :, 0]
-            force = force + np.where(active[:, None], self._config.contact_damping
+            force = force + np.where(active[:, None], self._force_qp.contact_damping
                                      * (v_obj - v_tip), 0.0)
         # τ = N(q) + J_kᵀ f_k per finger, in floats (inside the loop each numpy call on these
         # 3-vectors costs several µs).
@@ -304,7 +310,7 @@ class ManipulationController(LeafSystem):
                     continue
                 R_WT = hand.fingertip_frames()[1][k]
                 p_TQ = FINGERTIP_RADIUS * (n @ R_WT)  # the sphere's point facing n
-                (fx, fy, fz), J_k = (self._config.gait_normal_force * n).tolist(), \
+                (fx, fy, fz), J_k = (self._closing_force * n).tolist(), \
                     hand.jacobian(k, p_TQ).tolist()
             (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = J_k
             i = N_JOINTS * k

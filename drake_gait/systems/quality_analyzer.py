@@ -14,7 +14,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_gait import quality
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
-from drake_gait.scenario import ControllerConfig
+from drake_gait.scenario import QualityConfig
 from drake_gait.systems.timing import TickTimer
 
 HOLD = 0
@@ -64,7 +64,8 @@ def _contact_rows(hand: HandModel, p_TC: np.ndarray, in_contact: list) -> tuple[
 class GraspQualityAnalyzer(LeafSystem):
     """Grasp quality (eqs. (1)–(3)), the breaking finger I_b and the gait mode (§3).
 
-    Each tick (the periodic update, every ``config.period``):
+    ``config`` is the scenario's ``controller.quality``. Each tick (the periodic update, every
+    ``period``):
 
     - Q_h = hand_manipulability(q) over all twelve joints (1);
     - the candidate I_b is the gaiting finger in GAIT (§3: "that finger will continue its
@@ -78,10 +79,10 @@ class GraspQualityAnalyzer(LeafSystem):
 
     Transitions:
 
-    - HOLD → GAIT with the candidate when gaits are enabled (``gaits`` and ``config.gaits``;
-      either switches them off), all four fingertips are in contact with a normal force
+    - HOLD → GAIT with the candidate when gaits are enabled (``gaits``, the scenario's
+      ``controller.gaits``), all four fingertips are in contact with a normal force
       >= ``firm_contact_force``, the hand has held for at least ``config.min_hold_time``, and
-      Q < ``config.quality_threshold`` (δ_Q). With ``config.release_time`` > 0 (an extension)
+      Q < ``config.threshold`` (δ_Q). With ``config.release_time`` > 0 (an extension)
       the hand goes through RELEASE first: for that long the candidate still holds, I_b stays
       −1, and ``release`` gives the candidate and the fraction of its load it may still carry,
       falling linearly from 1 to 0 (the ManipulationController caps its normal force so); then
@@ -90,13 +91,14 @@ class GraspQualityAnalyzer(LeafSystem):
       rad within 0.15 s in 7.9 % of such gaits, against 0.4–1.5 % below 8 N (measured over
       the headline campaign's 2298 gaits).
     - GAIT → HOLD when the gait has lasted at least ``config.min_gait_time``, the planner's
-      optimal Q̇ is below ``config.quality_rate_stop`` (δ of §4.2) — or below
-      ``config.quality_rate_stop_fraction`` of the gait's peak Q̇ so far (an extension) — or
+      optimal Q̇ is below ``config.rate_stop`` (δ of §4.2) — or below
+      ``config.rate_stop_fraction`` of the gait's peak Q̇ so far (an extension) — or
       NaN (no plan), each for ``config.stop_window``, and the
       gaiting fingertip is back in firm contact (``firm_contact_force``, as for a gait's
-      start). Not ``config.gait_normal_force``: (9)'s force term is proportional, so the
-      fingertip settles below its f_des (0.27–0.30 N of 0.6 on the paper's cylinder), and
-      when the end waited for half of f_des a gait spent up to 0.3 s there with Q̇ = 0.
+      start). Not (9)'s f_des (``controller.gait_law.normal_force``): (9)'s force term is
+      proportional, so the fingertip settles below its f_des (0.27–0.30 N of 0.6 on the
+      paper's cylinder), and when the end waited for half of f_des a gait spent up to 0.3 s
+      there with Q̇ = 0.
 
     Hysteresis is by dwell time only: every mode lasts at least its minimum time, so however Q
     or Q̇ hover around their thresholds the mode changes at most once per
@@ -139,16 +141,17 @@ class GraspQualityAnalyzer(LeafSystem):
     def __init__(
         self,
         hand: HandModel,
-        config: ControllerConfig,
+        config: QualityConfig,
+        period: float,
+        gaits: bool,
         timer: TickTimer | None = None,
-        gaits: bool = True,
         firm_contact_force: float = FIRM_CONTACT_FORCE,
     ):
         super().__init__()
         self._hand = hand
         self._config = config
         self._timer = timer
-        self._gaits = gaits and config.gaits
+        self._gaits = gaits
         self._firm_contact_force = firm_contact_force
         n_q = N_FINGERS * N_JOINTS
         # Eq. (1)'s per-joint constants, as floats for the per-tick float code.
@@ -172,9 +175,9 @@ class GraspQualityAnalyzer(LeafSystem):
         [mode, the finger of the mode (the gaiting finger in GAIT, the releasing one in
         RELEASE, −1 in HOLD), the time the mode began (s), the last time the gaiting finger's Q̇
         was at least its stop threshold (s; see stop_window), the largest Q̇ of the running gait
-        so far (see quality_rate_stop_fraction), the fingers of the last three gaits, the latest
+        so far (see rate_stop_fraction), the fingers of the last three gaits, the latest
         first (−1: none yet)]. The mode and finger mirror the outputs: written with them."""
-        self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
         self.DeclareStateOutputPort("breaking_finger", self._breaking)
         self.DeclareStateOutputPort("mode", self._mode)
@@ -229,7 +232,7 @@ class GraspQualityAnalyzer(LeafSystem):
                 # The time last: with Q above δ_Q (most ticks) no call for it.
                 if (
                     self._gaits
-                    and Q < cfg.quality_threshold
+                    and Q < cfg.threshold
                     and all(c > 0.5 and f >= firm for c, f in zip(in_contact, f_n))
                 ):
                     t = context.get_time()
@@ -257,7 +260,7 @@ class GraspQualityAnalyzer(LeafSystem):
                 t = context.get_time()
                 dwell = t - t_mode
                 top = rate if rate > peak else peak
-                stop = max(cfg.quality_rate_stop, cfg.quality_rate_stop_fraction * top)
+                stop = max(cfg.rate_stop, cfg.rate_stop_fraction * top)
                 gained = t if not (math.isnan(rate) or rate < stop) else t_gain
                 no_gain = t - gained >= cfg.stop_window - _TIME_TOL
                 # The LP's Q̇ can stay above δ for long while the three holding fingers keep

@@ -19,6 +19,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Leaf
 from pydrake.systems.primitives import Adder, LinearSystem, Multiplexer
 
 from drake_gait.hand import N_FINGERS, N_JOINTS, finger_slice
+from drake_gait.scenario import ActuatorConfig, TorqueLoopConfig
 from drake_gait.systems.timing import TickTimer
 
 N_Q = N_FINGERS * N_JOINTS
@@ -60,21 +61,21 @@ class _GaussianNoise(LeafSystem):
 
 
 def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a class
+    config: ActuatorConfig,
+    time_step: float,
+    seed: int,
     n: int = N_Q,
-    time_constant: float = 0.005,
-    time_step: float = 0.001,
-    torque_sensor_noise: float = 0.0,
-    seed: int = 0,
 ) -> Diagram:
-    """The hand's motors and their torque sensors (sim side): a Diagram named "ActuatorModel".
+    """The hand's motors and their torque sensors (sim side): a Diagram named "ActuatorModel",
+    as the scenario's ``actuator`` section (``config``) has them.
 
     ``tau`` is the torque the motors produce, a first-order lag of the command ``u`` with time
-    constant ``time_constant`` (the scenario's ``actuator.time_constant``), discretised exactly
-    (zero-order hold) at ``time_step``: ``tau[k+1] = a tau[k] + (1 - a) u[k]``,
-    ``a = exp(-time_step / time_constant)``, with ``tau = 0`` initially. It has no direct
-    feedthrough, so it closes a loop with the PID without an algebraic loop.
-    ``tau_measured`` is ``tau`` plus, if ``torque_sensor_noise`` > 0, Gaussian noise of that
-    standard deviation (N·m), drawn afresh every step from a numpy Generator seeded by ``seed``.
+    constant ``config.time_constant``, discretised exactly (zero-order hold) at ``time_step``:
+    ``tau[k+1] = a tau[k] + (1 - a) u[k]``, ``a = exp(-time_step / time_constant)``, with
+    ``tau = 0`` initially. It has no direct feedthrough, so it closes a loop with the PID
+    without an algebraic loop. ``tau_measured`` is ``tau`` plus, if
+    ``config.torque_sensor_noise`` > 0, Gaussian noise of that standard deviation (N·m), drawn
+    afresh every step from a numpy Generator seeded by ``seed``.
 
     .. pydrake_system::
 
@@ -85,9 +86,10 @@ def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a cl
         - tau
         - tau_measured
     """
+    torque_sensor_noise = config.torque_sensor_noise
     if not torque_sensor_noise >= 0:
         raise ValueError(f"torque_sensor_noise must be >= 0, got {torque_sensor_noise}")
-    a = first_order_lag_pole(time_constant, time_step)
+    a = first_order_lag_pole(config.time_constant, time_step)
     eye = np.eye(n)
     builder = DiagramBuilder()
     lag = builder.AddNamedSystem(
@@ -114,11 +116,9 @@ def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a cl
 
 
 def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
+    config: TorqueLoopConfig,
+    time_step: float,
     n: int = N_Q,
-    kp: float = 1.0,
-    ki: float = 50.0,
-    kd: float = 0.0,
-    time_step: float = 0.001,
 ) -> Diagram:
     """The joint torque tracking loop of §2: a discrete PID at ``time_step``, a Diagram named
     "TorquePid" (one C++ LinearSystem behind a Multiplexer).
@@ -127,8 +127,9 @@ def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
     the command is fed forward (with a perfect motor the loop has nothing to do), and the
     integral removes the steady-state error the motor lag and any disturbance torque leave.
     The integral sums the errors of the previous steps (forward Euler) and ``e_prev`` starts at
-    0, so a nonzero ``kd`` kicks on the first step (the default ``kd`` is 0). Gains are the
-    scenario's ``controller.torque_kp/ki/kd`` (dimensionless, 1/s, s).
+    0, so a nonzero ``kd`` kicks on the first step (the scenario's ``kd`` is 0). The gains
+    ``kp``, ``ki``, ``kd`` are ``config``'s, the scenario's ``controller.torque_loop``
+    (dimensionless, 1/s, s).
 
     .. pydrake_system::
 
@@ -142,6 +143,7 @@ def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
     if not time_step > 0:
         raise ValueError(f"time_step must be > 0, got {time_step}")
     h = float(time_step)
+    kp, ki, kd = config.kp, config.ki, config.kd
     eye, zero = np.eye(n), np.zeros((n, n))
     # State x = [Σ e h, e_prev], input w = [tau_cmd, tau_measured], e = [I, -I] w.
     A = np.block([[eye, zero], [zero, zero]])
