@@ -10,6 +10,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Leaf
 from pydrake.systems.primitives import Adder, LinearSystem
 
 from drake_gait.hand import N_FINGERS, N_JOINTS
+from drake_gait.scenario import ActuatorConfig
 
 N_Q = N_FINGERS * N_JOINTS
 
@@ -50,21 +51,21 @@ class _GaussianNoise(LeafSystem):
 
 
 def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a class
+    config: ActuatorConfig,
+    time_step: float,
+    seed: int,
     n: int = N_Q,
-    time_constant: float = 0.005,
-    time_step: float = 0.001,
-    torque_sensor_noise: float = 0.0,
-    seed: int = 0,
 ) -> Diagram:
-    """The hand's motors and their torque sensors (sim side): a Diagram named "ActuatorModel".
+    """The hand's motors and their torque sensors (sim side): a Diagram named "ActuatorModel",
+    as the scenario's ``actuator`` section (``config``) has them.
 
     ``tau`` is the torque the motors produce, a first-order lag of the command ``u`` with time
-    constant ``time_constant`` (the scenario's ``actuator.time_constant``), discretised exactly
-    (zero-order hold) at ``time_step``: ``tau[k+1] = a tau[k] + (1 - a) u[k]``,
-    ``a = exp(-time_step / time_constant)``, with ``tau = 0`` initially. It has no direct
-    feedthrough, so it closes a loop with the PID without an algebraic loop.
-    ``tau_measured`` is ``tau`` plus, if ``torque_sensor_noise`` > 0, Gaussian noise of that
-    standard deviation (N·m), drawn afresh every step from a numpy Generator seeded by ``seed``.
+    constant ``config.time_constant``, discretised exactly (zero-order hold) at ``time_step``:
+    ``tau[k+1] = a tau[k] + (1 - a) u[k]``, ``a = exp(-time_step / time_constant)``, with
+    ``tau = 0`` initially. It has no direct feedthrough, so it closes a loop with the PID
+    without an algebraic loop. ``tau_measured`` is ``tau`` plus, if
+    ``config.torque_sensor_noise`` > 0, Gaussian noise of that standard deviation (N·m), drawn
+    afresh every step from a numpy Generator seeded by ``seed``.
 
     .. pydrake_system::
 
@@ -75,9 +76,10 @@ def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a cl
         - tau
         - tau_measured
     """
+    torque_sensor_noise = config.torque_sensor_noise
     if not torque_sensor_noise >= 0:
         raise ValueError(f"torque_sensor_noise must be >= 0, got {torque_sensor_noise}")
-    a = first_order_lag_pole(time_constant, time_step)
+    a = first_order_lag_pole(config.time_constant, time_step)
     eye = np.eye(n)
     builder = DiagramBuilder()
     lag = builder.AddNamedSystem(
@@ -101,5 +103,3 @@ def ActuatorModel(  # noqa: N802 -- a factory of a named Diagram, used like a cl
     diagram = builder.Build()
     diagram.set_name("ActuatorModel")
     return diagram
-
-

@@ -195,7 +195,7 @@ def draw_heatmap(heat: dict, path: Path) -> None:
     atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=120))
 
 
-def format_report(spec: SweepSpec, s: dict, out: Path) -> str:
+def format_report(spec: SweepSpec, s: dict) -> str:
     """report.md: the verdict, success per parameter bin, the heatmap, the worst trials."""
     verdict = ("met" if s["met"] else "NOT met" if s["complete"] else
                f"not judged: only {s['recorded']} of {s['trials']} trials recorded")
@@ -240,7 +240,7 @@ def format_report(spec: SweepSpec, s: dict, out: Path) -> str:
         for r in s["failed"]:
             lines.append(f"| {r['trial']} | {r['reason']} | [{r['run_dir']}]({r['run_dir']}) |")
         lines.append("")
-    lines.append(f"Rows: `{out / 'results.csv'}`.")
+    lines.append("Rows: `results.csv`, beside this report.")
     return "\n".join(lines) + "\n"
 
 
@@ -266,7 +266,7 @@ def write_report(spec: SweepSpec, rows: list[dict], out: Path, stream) -> dict:
         draw_heatmap(s["heatmap"], heatmap)
     else:
         heatmap.unlink(missing_ok=True)
-    text = format_report(spec, s, out)
+    text = format_report(spec, s)
     atomic_write(out / "report.md", lambda f: f.write(text.encode()))
     verdict = "met" if s["met"] else ("NOT met" if s["complete"] else "not judged")
     stream.write(f"success rate {100 * s['rate']:.1f} % ({s['successes']} of "

@@ -19,17 +19,16 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Leaf
 from pydrake.systems.primitives import LinearSystem, Multiplexer
 
 from drake_gait.hand import N_FINGERS, N_JOINTS, finger_slice
+from drake_gait.scenario import TorqueLoopConfig
 from drake_gait.systems.timing import TickTimer
 
 N_Q = N_FINGERS * N_JOINTS
 
 
 def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
+    config: TorqueLoopConfig,
+    time_step: float,
     n: int = N_Q,
-    kp: float = 1.0,
-    ki: float = 50.0,
-    kd: float = 0.0,
-    time_step: float = 0.001,
 ) -> Diagram:
     """The joint torque tracking loop of §2: a discrete PID at ``time_step``, a Diagram named
     "TorquePid" (one C++ LinearSystem behind a Multiplexer).
@@ -38,8 +37,9 @@ def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
     the command is fed forward (with a perfect motor the loop has nothing to do), and the
     integral removes the steady-state error the motor lag and any disturbance torque leave.
     The integral sums the errors of the previous steps (forward Euler) and ``e_prev`` starts at
-    0, so a nonzero ``kd`` kicks on the first step (the default ``kd`` is 0). Gains are the
-    scenario's ``controller.torque_kp/ki/kd`` (dimensionless, 1/s, s).
+    0, so a nonzero ``kd`` kicks on the first step (the scenario's ``kd`` is 0). The gains
+    ``kp``, ``ki``, ``kd`` are ``config``'s, the scenario's ``controller.torque_loop``
+    (dimensionless, 1/s, s).
 
     .. pydrake_system::
 
@@ -53,6 +53,7 @@ def TorquePid(  # noqa: N802 -- a factory of a named Diagram, used like a class
     if not time_step > 0:
         raise ValueError(f"time_step must be > 0, got {time_step}")
     h = float(time_step)
+    kp, ki, kd = config.kp, config.ki, config.kd
     eye, zero = np.eye(n), np.zeros((n, n))
     # State x = [Σ e h, e_prev], input w = [tau_cmd, tau_measured], e = [I, -I] w.
     A = np.block([[eye, zero], [zero, zero]])
