@@ -62,6 +62,15 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
     "cylinder_small": GENERAL,
     "cylinder_large": GENERAL,
 }
+"""What ``drake-gait eval`` runs and judges by default: every row passes today."""
+
+ON_REQUEST: dict[str, tuple[Target, ...]] = {
+    # The paper's controller as written (every extension off, §6.2's values) against the
+    # paper's own targets: the baseline the extensions are measured against
+    # (docs/extensions.md). It fails them, so it runs only when named.
+    "cylinder_paper": PAPER,
+}
+TARGETS = {**ACCEPTANCE, **ON_REQUEST}
 
 
 def run_one(name: str, out: Path, overrides: list[str]) -> dict:
@@ -80,7 +89,7 @@ def run_one(name: str, out: Path, overrides: list[str]) -> dict:
 
 def evaluate(out: Path, names: list[str], overrides: list[str], jobs: int = 2,
              progress=sys.stderr) -> list[dict]:
-    """Runs ``names`` (keys of ACCEPTANCE) and returns one row per scenario with its verdicts."""
+    """Runs ``names`` (keys of TARGETS) and returns one row per scenario with its verdicts."""
     out.mkdir(parents=True, exist_ok=True)
 
     def job(name):
@@ -97,7 +106,7 @@ def evaluate(out: Path, names: list[str], overrides: list[str], jobs: int = 2,
         if "error" in metrics:
             rows.append({"scenario": name, "metrics": metrics, "checks": {"ran": False}})
             continue
-        checks = {t.name: bool(t.passed(metrics)) for t in ACCEPTANCE[name]}
+        checks = {t.name: bool(t.passed(metrics)) for t in TARGETS[name]}
         rows.append({"scenario": name, "metrics": metrics, "checks": checks})
     return rows
 
@@ -131,10 +140,10 @@ def format_table(rows: list[dict]) -> str:
 def main(args) -> int:
     # cylinder.yaml names the cylinder too, as eval's names were the files' once.
     names = [n.removesuffix(".yaml") for n in args.scenarios] or list(ACCEPTANCE)
-    unknown = [n for n in names if n not in ACCEPTANCE]
+    unknown = [n for n in names if n not in TARGETS]
     if unknown:
         sys.stderr.write(f"drake-gait: unknown acceptance scenario {unknown[0]!r}; one of "
-                         f"{', '.join(ACCEPTANCE)}\n")
+                         f"{', '.join(TARGETS)}\n")
         return 2
     rows = evaluate(args.out, names, args.overrides, args.jobs)
     print(format_table(rows))

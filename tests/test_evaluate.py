@@ -4,7 +4,7 @@ import math
 
 from drake_gait import SCENARIOS_DIR, evaluate
 from drake_gait.cli import main
-from drake_gait.evaluate import ACCEPTANCE, PAPER, format_table
+from drake_gait.evaluate import ACCEPTANCE, ON_REQUEST, PAPER, TARGETS, format_table
 from drake_gait.scenario import builtin_names
 
 GOOD = {"dropped": False, "rotation_rad": 4.2 * math.pi, "max_position_error_m": 0.004,
@@ -60,8 +60,13 @@ def test_unknown_acceptance_scenario_is_bad_input(tmp_path, capsys):
 
 
 def test_eval_runs_built_in_scenarios_named_by_name_or_file_name(tmp_path, monkeypatch):
-    assert set(ACCEPTANCE) <= set(builtin_names(SCENARIOS_DIR))
+    assert set(TARGETS) <= set(builtin_names(SCENARIOS_DIR))
     ran = []
     monkeypatch.setattr(evaluate, "evaluate", lambda out, names, *_: ran.append(names) or [])
     assert main(["eval", "cylinder", "sphere.yaml", "--out", str(tmp_path)]) == 0
     assert ran == [["cylinder", "sphere"]]
+    # The paper's controller as written runs when named, not by default.
+    assert main(["eval", "cylinder_paper", "--out", str(tmp_path)]) == 0
+    assert main(["eval", "--out", str(tmp_path)]) == 0
+    assert ran[1:] == [["cylinder_paper"], list(ACCEPTANCE)]
+    assert "cylinder_paper" not in ACCEPTANCE and ON_REQUEST["cylinder_paper"] == PAPER
