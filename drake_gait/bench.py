@@ -9,7 +9,7 @@ period (§6.3). Two kinds of measurement:
   line from its sphere centre to that axis, finger 0 gaiting. The contact locations are derived
   from the hand's own kinematics, so the state stays consistent if the hand's geometry changes.
 - **Closed loop**: the cylinder scenario simulated with the paper's controller, and in the same
-  process and scene the plant alone (``build_diagram(..., controller="hold")``: the hand held by
+  process and scene the plant alone (``build_hold_diagram``: the hand held by
   Drake's implicit joint PD, no Python in the loop), advanced in alternating chunks so that both
   see the same machine load. The ratio of their real-time factors is the controller's overhead.
   The controller's own tick (analyzer, LP, QP, impedance, desired motion and mux, for one
@@ -28,7 +28,7 @@ from pydrake.multibody.math import SpatialAcceleration, SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
 from drake_gait import SCENARIOS_DIR, quality
-from drake_gait.diagram import build_diagram
+from drake_gait.diagram import build_diagram, build_hold_diagram
 from drake_gait.force_qp import ContactForceQp
 from drake_gait.gait_lp import GaitLp
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel, finger_slice
@@ -187,9 +187,10 @@ def micro_benchmarks(n: int = 2000) -> dict:
     return results
 
 
-def _build(scenario: Scenario, controller: str):
-    """A Simulator of ``scenario`` with ``controller``, initialized; and its Handles."""
-    handles = build_diagram(scenario, None, controller)
+def _build(scenario: Scenario, build=build_diagram):
+    """A Simulator of the diagram ``build`` makes of ``scenario``, initialized; and its
+    Handles."""
+    handles = build(scenario)
     simulator = Simulator(handles.diagram)
     root = simulator.get_mutable_context()
     handles.world.set_initial_state(handles.world.plant.GetMyMutableContextFromRoot(root))
@@ -218,9 +219,9 @@ def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION
     number is never read off a run that failed, ``held`` and ``gait_count`` of the closed loop.
     """
     runs = {}
-    for name, controller in (("closed_loop", "paper"), ("plant_only", "hold")):
+    for name, build in (("closed_loop", build_diagram), ("plant_only", build_hold_diagram)):
         start = time.perf_counter()
-        simulator, handles = _build(scenario, controller)
+        simulator, handles = _build(scenario, build)
         runs[name] = {"simulator": simulator, "handles": handles, "wall": 0.0,
                       "build_s": time.perf_counter() - start}
     t = 0.0

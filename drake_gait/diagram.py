@@ -7,7 +7,7 @@ the others → TorqueCommandMux; then the TorquePid at the plant's rate. The con
 the hand's encoders, the tactile readings and the tracked pose only; its model of the hand is
 its own HandModel.
 
-``controller="hold"`` instead holds the hand with Drake's implicit joint PD fed by
+``build_hold_diagram`` instead holds the hand with Drake's implicit joint PD fed by
 GraspHoldReference (no Python in the loop): the plant-only baseline of the benchmark.
 """
 
@@ -56,17 +56,33 @@ class Handles:
     """System → name of its output port that counts faults or solver failures."""
 
 
-def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
-                  controller: str = "paper") -> Handles:
+def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Handles:
+    """The paper's Fig. 1: the simulated hand and object, the sensors, and the dual-stage
+    controller with its estimate of the object's motion, the torque loop and the actuators;
+    live on ``meshcat`` if given."""
     builder = DiagramBuilder()
-    c = scenario.controller
-    hold = controller == "hold"
-    gains = PdControllerGains(p=HOLD_STIFFNESS, d=HOLD_STIFFNESS / 20) if hold else None
-    world = add_world(builder, scenario, hold_gains=gains)
-    plant = world.plant
+    world = add_world(builder, scenario)
+    timer = TickTimer(scenario.controller.period)
+    tactile, desired, logged = _add_sensors_and_task(builder, scenario, world, timer)
+    counters = _wire_paper(builder, scenario, world, tactile, desired, logged, timer)
+    return _finish(builder, world, tactile, logged, meshcat, timer, counters)
 
-    s = scenario.sensors
-    timer = None if hold else TickTimer(c.period)
+
+def build_hold_diagram(scenario: Scenario) -> Handles:
+    """The same scene with the hand held by Drake's implicit joint PD (no Python in the loop):
+    the plant-only baseline of ``drake-gait bench``."""
+    builder = DiagramBuilder()
+    world = add_world(builder, scenario,
+                      hold_gains=PdControllerGains(p=HOLD_STIFFNESS, d=HOLD_STIFFNESS / 20))
+    tactile, desired, logged = _add_sensors_and_task(builder, scenario, world, None)
+    _wire_hold(builder, scenario, world, desired, logged)
+    return _finish(builder, world, tactile, logged, None, None, {})
+
+
+def _add_sensors_and_task(builder, scenario, world, timer):
+    """The tactile array, the pushes and the task's desired motion, which both diagrams have,
+    and the ports both log."""
+    plant, s = world.plant, scenario.sensors
     tactile = builder.AddSystem(TactileSensorArray(
         plant, world.fingertip_geometries, s.tactile_force_noise, s.tactile_position_noise,
         s.tactile_position_bias, scenario.seed, timer))
@@ -76,7 +92,6 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     push = builder.AddSystem(ObjectDisturbance(plant, world.object_body, scenario.disturbance))
     builder.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
     desired = builder.AddSystem(DesiredObjectMotion(scenario.task))
-
     logged = {
         "state": plant.get_state_output_port(),
         "normal_force": tactile.GetOutputPort("normal_force"),
@@ -84,11 +99,11 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
         "p_TC": tactile.GetOutputPort("p_TC"),
         "object_pose_desired": desired.GetOutputPort("pose"),
     }
-    if hold:
-        handles = _wire_hold(builder, scenario, world, desired, logged)
-    else:
-        handles = _wire_paper(builder, scenario, world, tactile, desired, logged, timer)
+    return tactile, desired, logged
 
+
+def _finish(builder, world, tactile, logged, meshcat, timer, counters) -> Handles:
+    """The loggers and the visualizers; builds the diagram."""
     loggers = {}
     for name, port in logged.items():
         sink = builder.AddSystem(VectorLogSink(port.size(), LOG_PERIOD))
@@ -101,12 +116,11 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, world.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30))
         ContactVisualizer.AddToBuilder(
-            builder, plant, meshcat,
+            builder, world.plant, meshcat,
             ContactVisualizerParams(publish_period=1 / 30, newtons_per_meter=100.0))
-        if "breaking_finger" in logged:  # the paper's controller: show who is gaiting
-            indicator = builder.AddSystem(GaitIndicator(meshcat))
-            builder.Connect(logged["breaking_finger"], indicator.get_input_port())
-    return Handles(builder.Build(), world, tactile, loggers, visualizer, *handles)
+        indicator = builder.AddSystem(GaitIndicator(meshcat))  # who is gaiting
+        builder.Connect(logged["breaking_finger"], indicator.get_input_port())
+    return Handles(builder.Build(), world, tactile, loggers, visualizer, timer, counters)
 
 
 def _wire_paper(builder, scenario, world, tactile, desired, logged, timer):
@@ -170,7 +184,7 @@ def _wire_paper(builder, scenario, world, tactile, desired, logged, timer):
     counters = {"lp_failures": (planner, "lp_failures"),
                 "qp_failures": (manipulation, "qp_failures"),
                 "analyzer_faults": (analyzer, "faults")}
-    return timer, counters
+    return counters
 
 
 def _wire_hold(builder, scenario, world, desired, logged):
@@ -192,4 +206,3 @@ def _wire_hold(builder, scenario, world, desired, logged):
     zero = builder.AddSystem(ConstantVectorSource([0.0] * plant.num_actuators(world.hand)))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))
     logged["tau"] = plant.get_net_actuation_output_port(world.hand)
-    return None, {}

@@ -178,8 +178,7 @@ def start_meshcat(port: int | None = None, host: str = "localhost") -> Meshcat:
 
 
 def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
-                 record: bool = True, progress=sys.stderr,
-                 controller: str = "paper") -> tuple[dict, int]:
+                 record: bool = True, progress=sys.stderr) -> tuple[dict, int]:
     """Runs ``scenario`` and writes its outputs into ``out``; returns its metrics and the exit
     code: 0 held to the end, 3 dropped (or the simulation raised), 130/143 stopped by
     Ctrl-C/SIGTERM. Every case writes every output up to the moment the run stopped.
@@ -201,7 +200,7 @@ def run_scenario(scenario: Scenario, out: Path, meshcat: Meshcat | None = None,
             except RuntimeError as e:  # no free port: run anyway, without the recording
                 recording_error = "cannot start Meshcat: " + " ".join(str(e).split())
                 record = False
-        handles = build_diagram(scenario, meshcat, controller)
+        handles = build_diagram(scenario, meshcat)
         simulator = Simulator(handles.diagram)
         root = simulator.get_mutable_context()
         plant_context = handles.world.plant.GetMyMutableContextFromRoot(root)

@@ -172,12 +172,12 @@ def _pushed_up(overrides):
     the object's height and the hand bodies it touches (point contact) at the end."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_gait.diagram import build_diagram
+    from drake_gait.diagram import build_hold_diagram
 
     scenario = load_scenario(None, [
         "task.lift=0.0", "disturbance=[{start: 0.1, end: 1.2, force: [0.0, 0.0, 30.0]}]",
         *overrides])
-    handles = build_diagram(scenario, controller="hold")
+    handles = build_hold_diagram(scenario)
     simulator = Simulator(handles.diagram)
     context = simulator.get_mutable_context()
     plant = handles.world.plant

@@ -16,7 +16,7 @@ HOLD_SQUEEZE = 0.006
 """How deep inside the surface the hold posture's fingertip targets lie (m)."""
 HOLD_STIFFNESS = 5.0
 """Joint stiffness of the hold (N·m/rad); damping is 1/20 of it. The baseline's own tuning,
-not the scenario's: no scenario runs it, only the benchmark (``controller="hold"``)."""
+not the scenario's: no scenario runs it, only the benchmark (``diagram.build_hold_diagram``)."""
 
 
 class GraspHoldReference(LeafSystem):
