@@ -1,6 +1,6 @@
 """drake-gait: simulate the finger-gait controller, judge it on the acceptance scenarios, time it.
 
-Exit codes (DESIGN §4): 0 the run finished and the object was held; 2 bad input (one line on
+Exit codes (docs/design.md §6): 0 the run finished and the object was held; 2 bad input (one line on
 stderr naming the field, no traceback); 3 the object was dropped or the simulation failed
 (outputs still written); 130/143 stopped by Ctrl-C/SIGTERM (outputs still written); 1 anything
 else.

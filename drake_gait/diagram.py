@@ -1,4 +1,4 @@
-"""Wires the paper's Fig. 1 in one DiagramBuilder (DESIGN §1).
+"""Wires the paper's Fig. 1 in one DiagramBuilder (docs/design.md §1).
 
 Sim side: the plant with the hand, the free object and the pedestal; the tactile array, the
 object tracker, the actuators, the disturbance. Controller side, at ``controller.period``:

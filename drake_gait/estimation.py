@@ -1,6 +1,6 @@
 """The object's pose and twist at the control tick, from the camera's late frames and the grasp.
 
-The tracker reports poses only (DESIGN §1): a frame every 1/60 s, each one ``latency`` late.
+The tracker reports poses only (docs/design.md §2): a frame every 1/60 s, each one ``latency`` late.
 Impedance (11) needs the object's twist ẋ_o and its pose now, and its rotational rows close a
 loop of ~20 Hz (K^d = 10 N·m/rad on the paper's cylinder, ~5e-4 kg·m²): a pose that is 10–30 ms
 old, or a twist differenced from 60 Hz frames, turns that loop unstable (measured: the cylinder

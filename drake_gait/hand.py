@@ -1,9 +1,9 @@
 """The controller's own model of the hand: kinematics and gravity from ``models/hand.sdf`` alone.
 
 This is a hand-only ``MultibodyPlant`` — never the simulation plant — so everything the controller
-computes from it uses only joint encoders and the hand's own geometry (DESIGN §1). It serves the
-fingertip positions p_WT and translational Jacobians J(q_Ib) of eqs. (6)–(9), the hand Jacobian
-J_h of τ = J_hᵀ f* + N(q) (§5) and the gravity torques N(q).
+computes from it uses only joint encoders and the hand's own geometry (docs/design.md §2). It
+serves the fingertip positions p_WT and translational Jacobians J(q_Ib) of eqs. (6)–(9), the hand
+Jacobian J_h of τ = J_hᵀ f* + N(q) (§5) and the gravity torques N(q).
 
 Joint order: q has 12 entries, finger k's joints J1, J2, J3 at 3k, 3k+1, 3k+2 (the SDF's order,
 checked at construction). ``update(q)`` sets the context once per tick; every query reads it,

@@ -1,4 +1,4 @@
-"""What a run achieved, computed from its logged simulation only (DESIGN §4)."""
+"""What a run achieved, computed from its logged simulation only (docs/design.md §6)."""
 
 import numpy as np
 
@@ -216,7 +216,7 @@ def longest_limit_hold(t: np.ndarray, q: np.ndarray, breaking_finger: np.ndarray
     """The longest stretch in which a finger that is not gaiting has a joint within LIMIT_TOL
     of a limit: (seconds, finger, first time, last time), or None when no finger ever is. Such a
     finger cannot follow the object, and while it is passed over (or cannot lift off) the
-    rotation stalls: the mark of most held runs that fall short (README)."""
+    rotation stalls: the mark of most held runs that fall short (CHANGELOG.md)."""
     q = np.asarray(q, dtype=float)
     near = ((q - q_min < LIMIT_TOL) | (q_max - q < LIMIT_TOL)).reshape(len(q), -1, N_JOINTS)
     near = near.any(axis=2)  # (samples, fingers)
@@ -276,7 +276,7 @@ def fingertip_placement(q: np.ndarray, pose: np.ndarray, fingertip_positions,
 
 def compute_metrics(log: dict, lift_duration: float, pedestal_clearance, wall_time_s: float,
                     controller_tick_ms: dict | None, solver_failures: int) -> dict:
-    """The metrics.json of DESIGN §4 from a run's log arrays (any length, even empty: a run
+    """The metrics.json of docs/design.md §6 from a run's log arrays (any length, even empty: a run
     stopped at its first step still reports). Values that cannot be computed are None.
     ``pedestal_clearance`` as for :func:`drop_time`."""
     t, pose, desired = log["t"], log["object_pose"], log["object_pose_desired"]

@@ -1,4 +1,4 @@
-"""The paper's figures for one run, drawn from its log (DESIGN §4).
+"""The paper's figures for one run, drawn from its log (docs/design.md §6).
 
 pose_error.png — Fig. 7: position and orientation error against time, gait windows shaded;
 quality.png — Fig. 8: the LP's optimal Q̇, the analyzer's Q beside the Q measured from the

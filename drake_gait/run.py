@@ -1,4 +1,4 @@
-"""Simulates one scenario and writes what DESIGN §4 promises: metrics.json, log.npz,
+"""Simulates one scenario and writes what docs/design.md §6 promises: metrics.json, log.npz,
 recording.html and the figures.
 
 A run never loses its outputs: it stops early when the object is dropped, on Ctrl-C or
@@ -343,7 +343,7 @@ def _crossed(t: float, every: float) -> bool:
 
 
 def collect_log(handles: Handles, root) -> dict:
-    """The log.npz arrays of DESIGN §4, from the loggers (and ``p_TC`` (N, 12), the tactile
+    """The log.npz arrays of docs/design.md §6, from the loggers (and ``p_TC`` (N, 12), the tactile
     contact locations; the run adds ``quality_measured`` computed from them)."""
     plant, world = handles.world.plant, handles.world
     state = handles.loggers["state"].FindLog(root)

@@ -1,11 +1,11 @@
-"""The scenario schema (DESIGN §3): what the simulator builds and what the controller believes.
+"""The scenario schema (docs/design.md §5): what the simulator builds, what the controller believes.
 
 A scenario is a tree of dataclasses loaded with Drake's ``yaml_load_typed``. Every field has a
 default (the paper's §6.3 cylinder task), so a file holds only what differs; ``--set a.b=value``
 overrides are layered on top through ``defaults=``, the way Drake's ``hardware_sim`` does.
 
 The ``object`` section is the simulator's truth; the ``controller`` section is all the controller
-may know (DESIGN §1). Nothing on the controller side reads ``object``.
+may know (docs/design.md §2). Nothing on the controller side reads ``object``.
 """
 
 import dataclasses as dc
@@ -24,7 +24,7 @@ from drake_gait.hand import FINGERTIP_RADIUS
 from drake_gait.sim.shapes import SHAPES, Shape
 
 HALF_WIDTH_RANGE = (0.025, 0.045)
-"""The objects the hand is built for (DESIGN §3): radius or half-width in metres..."""
+"""The objects the hand is built for (docs/design.md §5): radius or half-width in metres..."""
 HEIGHT_RANGE = (0.08, 0.14)
 """...and height in metres, of the shapes whose ``height_checked`` says so (not a sphere's)."""
 MASS_RANGE = (0.2, 0.8)
@@ -185,9 +185,9 @@ class QualityConfig:
     angular velocity (:func:`drake_gait.quality.turned_back` about the four contacts'
     centroid); 0 is the paper's gradient. Q_o's optimum is the middle of the partners, who move
     on with the object, so under the paper's gradient every relocation ends where the grasp has
-    already turned to: the grasp creeps round with the object until the joints run out (README,
-    Status). A finger that lands behind the middle is carried forward past it during its hold.
-    With 3.5 s (0.7 rad at 0.2 rad/s) a holding finger sat at a joint limit 3.4 % of the time
+    already turned to: the grasp creeps round with the object until the joints run out
+    (CHANGELOG.md). A finger that lands behind the middle is carried forward past it during its
+    hold. With 3.5 s (0.7 rad at 0.2 rad/s) a holding finger sat at a joint limit 3.4 % of the time
     instead of 11 %, and 20 % of the held trials ended more than 0.1 rad off the command
     instead of 34 % (the first 66 headline trials; 0.4 and 1.0 rad held the paper's cylinder
     less long than 0.7 — measured)."""
@@ -222,15 +222,15 @@ class GaitLpConfig:
     takes 1.2 s and the error stays at 2–3 mm (at most 5.9 mm, 0.019 rad; σ 0.006 alone:
     10.0 mm; with ``quality.rate_stop_fraction`` as well, 7.0 mm, 0.017 rad — measured).
     Each relocation still ends at ``finger_clearance`` from the neighbour that gaits next
-    (README, Status), so a faster gait moves its fingertip back less (33° round the object
+    (CHANGELOG.md), so a faster gait moves its fingertip back less (33° round the object
     against 47°) but more often. With σ 0.008 and |q̇| ≤ 2.5 the wide ellipsoid
     (``ellipsoid_wide.yaml``) was held to the end, 13.20 rad; at 0.006 and 2 it was dropped at
     54.7 s, when finger 1 let go while finger 0 was nearly straight (J3 5°) and finger 2 had
     re-joined 0.3 s before with 1 N, and some finger's J3 was below 5° for 7.9 % of the run
     (4.3 % then); but the large cylinder (``cylinder_large.yaml``) stalled at 6.53 rad from ~40
-    s (10.52 rad before): single runs are draws (README, Acceptance). The paper's cylinder and
+    s (10.52 rad before): single runs are draws (CHANGELOG.md). The paper's cylinder and
     ellipsoid kept 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); with the
-    earlier hand's knuckles moved out to 8.5 cm (README, Status) the same step took the
+    earlier hand's knuckles moved out to 8.5 cm (CHANGELOG.md) the same step took the
     ellipsoid's lag from 0.030 to 0.011 rad — measured."""
     sigma_brake: float = checked(0.024, _zero_or_at_least_sigma)
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
@@ -357,15 +357,15 @@ class ControllerConfig:
     controller: the paper's §6.2 values where it gives them (the ``paper`` preset, PRESETS, has
     all of them and every extension off). The same values serve every object (the controller
     never sees the object's shape). The measurements quoted in the sections were taken on the
-    earlier hand (knuckles 7 cm off the palm's axis, 8.5 cm up, pitched 10°; README, Status)
+    earlier hand (knuckles 7 cm off the palm's axis, 8.5 cm up, pitched 10°; CHANGELOG.md)
     unless they say otherwise."""
 
     gaits: bool = True
     """False runs the manipulation controller alone (the paper's Fig. 5a)."""
     object_mass: float = checked(0.5, positive)
     """The mass the controller believes (kg): a fixed nominal, the paper's 0.5 kg unless a
-    scenario says otherwise, and never ``object.mass`` (DESIGN §1): an object of another mass
-    is a mass error the impedance law's integral term takes in."""
+    scenario says otherwise, and never ``object.mass`` (docs/design.md §2): an object of another
+    mass is a mass error the impedance law's integral term takes in."""
     period: float = checked(0.002, positive)
     """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
     the joint torque loop runs at the plant's step."""

@@ -1,4 +1,4 @@
-"""Short closed-loop runs of the whole diagram (DESIGN §1), each judged from its logged
+"""Short closed-loop runs of the whole diagram (docs/design.md §1), each judged from its logged
 simulation: the manipulation controller's integral term and push recovery (without gaits), and
 one finger gait from its start to the finger re-joining the grasp."""
 

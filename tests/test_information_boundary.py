@@ -1,5 +1,6 @@
-"""DESIGN §1: the controller side reads the hand's encoders, the tactile readings, the tracker's
-pose frames and its own systems — nothing else of the simulation, and no velocity of the object."""
+"""docs/design.md §2: the controller side reads the hand's encoders, the tactile readings, the
+tracker's pose frames and its own systems — nothing else of the simulation, and no velocity of
+the object."""
 
 import ast
 from pathlib import Path

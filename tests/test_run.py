@@ -1,4 +1,5 @@
-"""A short `drake-gait run` writes every output of DESIGN §4; bad input exits 2 in one line."""
+"""A short `drake-gait run` writes every output of docs/design.md §6; bad input exits 2 in one
+line."""
 
 import json
 import subprocess
@@ -14,7 +15,7 @@ CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 METRIC_KEYS = {"dropped", "rotation_rad", "lift_m", "max_position_error_m",
                "max_orientation_error_rad", "gait_count", "sim_time_s", "wall_time_s",
                "realtime_factor", "controller_tick_ms", "solver_failures",
-               # beyond DESIGN §4: why and when the run stopped, and each fault with its time
+               # beyond docs/design.md §6: why and when the run stopped, each fault with its time
                "drop_time_s", "drop_reason", "stopped", "lp_failures", "qp_failures",
                "analyzer_faults", "faults", "measured_quality_gain"}
 LOG_SHAPES = {"object_pose": 7, "object_pose_desired": 7, "q": 12, "v": 12, "tau": 12,

@@ -84,7 +84,7 @@ def test_every_data_file_of_the_package_is_package_data():
 
 
 def test_the_believed_mass_is_a_nominal_not_the_true_mass(tmp_path):
-    # DESIGN §1: the controller's belief never reads object.mass, from a file or a --set.
+    # docs/design.md §2: the controller's belief never reads object.mass, from a file or a --set.
     path = tmp_path / "s.yaml"
     path.write_text("object:\n  mass: 0.8\n")
     s = load_scenario(path)

@@ -10,7 +10,7 @@ from drake_gait import PACKAGE_DIR
 from drake_gait.scenario import ObjectConfig, load_scenario
 from drake_gait.sim.world import add_world, lowest_point_depth, object_inertia
 
-# Objects across DESIGN §3's range; the grasp must be computed for each, not tabled.
+# Objects across docs/design.md §5's range; the grasp must be computed for each, not tabled.
 OBJECTS = [
     [],
     ["object.shape=ellipsoid", "object.size=[0.035, 0.03, 0.05]"],
@@ -161,7 +161,7 @@ def test_a_zero_com_offset_builds_the_centred_inertia_bitwise(shape, size):
 
 
 def test_only_the_sim_side_reads_the_com_offset():
-    # DESIGN §1: the controller is not told where the centre of mass is.
+    # docs/design.md §2: the controller is not told where the centre of mass is.
     readers = {p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*.py")
                if "com_offset" in p.read_text()}
     assert readers == {"scenario.py", "sim/world.py"}

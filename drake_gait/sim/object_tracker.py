@@ -2,7 +2,7 @@
 
 The paper reads the object's motion from the simulator and names feature tracking as the plan for
 hardware. Here the tracker is the ONLY path from the simulation's truth about the object to the
-controller (DESIGN §1), and it is what a camera pipeline gives: the object's pose alone (no
+controller (docs/design.md §2), and it is what a camera pipeline gives: the object's pose alone (no
 velocity), in frames at ``tracker_rate``, each time-stamped with its capture time, noisy
 (``tracker_position_noise``, ``tracker_angle_noise``) and late (``tracker_latency``). The
 controller estimates the twist it needs from these frames (``TwistEstimator``).

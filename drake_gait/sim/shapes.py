@@ -1,4 +1,4 @@
-"""The object shapes the simulator can build (DESIGN §3), one class each, keyed by name in
+"""The object shapes the simulator can build (docs/design.md §5), one class each, keyed by name in
 :data:`SHAPES`: adding a shape is adding a class here.
 
 A shape is a uniform solid centred on its frame O and symmetric about O's three coordinate
@@ -7,8 +7,8 @@ the order ``object.size`` lists them), its pydrake geometry, its unit inertia, w
 is inside it, its support function and the horizontal section through its centre that the
 initial grasp is placed on.
 
-Sim-side knowledge only (DESIGN §1): the scenario's validation and the world read it, never the
-controller.
+Sim-side knowledge only (docs/design.md §2): the scenario's validation and the world read it,
+never the controller.
 """
 
 import abc

@@ -5,7 +5,7 @@ the fingertip's own frame T (origin at the sphere's centre). It cannot sense the
 surface normal is inferred from the fingertip's known shape — for a sphere, the line from its
 centre through the contact point — by ``HandModel.surface_points``, on the controller side, with
 the controller's own forward kinematics. That is what lets the controller work without 3-D/6-D
-tactile sensing or the object's shape (DESIGN §1).
+tactile sensing or the object's shape (docs/design.md §2).
 """
 
 import contextlib

@@ -1,4 +1,4 @@
-"""The simulation side (DESIGN §1): hand + free object + pedestal in a MultibodyPlant.
+"""The simulation side (docs/design.md §2): hand + free object + pedestal in a MultibodyPlant.
 
 Only this module (with :mod:`drake_gait.sim.shapes`), the sensors and the metrics know the object's
 true shape, mass and friction.

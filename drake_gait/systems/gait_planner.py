@@ -3,7 +3,7 @@
 LP (8) picks the gaiting finger's joint velocities q̇_des that raise the overall quality Q fastest
 while its fingertip slides along the surface (8c), and the velocity-force law (9) turns them into
 joint torques that also keep a light normal force on the surface. The surface normal comes from
-the tactile reading and the fingertip's known shape, never from the object (DESIGN §1).
+the tactile reading and the fingertip's known shape, never from the object (docs/design.md §2).
 """
 
 import contextlib

@@ -1,10 +1,10 @@
 """ManipulationController: the paper's §5 — impedance (11) → force QP (12) → τ = J_hᵀ f* + N(q).
 
 A thin LeafSystem over the pure modules :mod:`drake_gait.impedance` and
-:mod:`drake_gait.force_qp`. It sees only what DESIGN §1 allows the controller: joint encoders,
-the tactile readings, the tracker's object pose and twist, the desired motion and the scenario's
-``controller:`` section (including the object mass it *believes*). Kinematics and gravity come
-from the controller's own hand-only :class:`~drake_gait.hand.HandModel`.
+:mod:`drake_gait.force_qp`. It sees only what docs/design.md §2 allows the controller: joint
+encoders, the tactile readings, the TwistEstimator's object pose and twist, the desired motion
+and the scenario's ``controller:`` section (including the object mass it *believes*). Kinematics
+and gravity come from the controller's own hand-only :class:`~drake_gait.hand.HandModel`.
 """
 
 from __future__ import annotations

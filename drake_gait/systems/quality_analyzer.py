@@ -3,7 +3,7 @@
 Every control period it evaluates Q_h (1), Q_o (2) and Q (3) from the hand's joint angles and the
 tactile contact points, picks the breaking finger I_b by §3's rule (a finger already gaiting
 continues), and decides whether a gait starts or ends. It reads only the hand's encoders, the
-tactile sensors and the planner's optimal Q̇: nothing about the object (DESIGN §1).
+tactile sensors and the planner's optimal Q̇: nothing about the object (docs/design.md §2).
 """
 
 import contextlib

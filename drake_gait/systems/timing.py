@@ -8,7 +8,7 @@ their own: at a tick they run nested in an update (and are counted there); betwe
 loggers and monitors pull them, and that is not the controller's work (it would otherwise count
 twice, at the tick and again at the logger).
 
-The simulated sensors (the tactile array and the object tracker, sim side: DESIGN §1) are
+The simulated sensors (the tactile array and the object tracker, sim side: docs/design.md §2) are
 computed inside those updates too, when the controller first reads them, but they are the
 simulation's stand-ins for hardware that would deliver its reading at no cost to the
 controller: each wraps its computation in ``timer.sensing(context)``, whose time is taken out

@@ -1,5 +1,5 @@
 """TwistEstimator: the object's pose and twist at the control tick, from the tracker's frames
-and the grasp (DESIGN §1: no velocity of the object crosses the information boundary).
+and the grasp (docs/design.md §2: no velocity of the object crosses the information boundary).
 
 A thin LeafSystem over :mod:`drake_gait.estimation`'s complementary filter.
 """
