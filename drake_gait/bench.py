@@ -36,7 +36,7 @@ from drake_gait.scenario import ControllerConfig, Scenario, load_scenario
 from drake_gait.sim.tactile import CONTACT_THRESHOLD
 from drake_gait.systems.gait_planner import FingerGaitPlanner
 from drake_gait.systems.manipulation import ManipulationController
-from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer, contact_points
+from drake_gait.systems.quality_analyzer import GraspQualityAnalyzer
 
 BENCH_POSTURE = np.tile(np.radians([81.0, 0.0, 65.0]), N_FINGERS)
 """q (12,) of every micro-benchmark: the fingertips around a cylinder about the world z axis."""
@@ -135,7 +135,7 @@ def micro_benchmarks(n: int = 2000) -> dict:
 
     # The same LP the planner solved, from its own coefficients.
     hand.update(q)
-    p_W, n_W = contact_points(hand, p_TC, np.ones(N_FINGERS))
+    p_W, n_W = hand.contact_points(p_TC, np.ones(N_FINGERS))
     s = finger_slice(0)
     J = hand.jacobian(0, p_TC[:3])
     weights, bounds = config.quality, config.gait_lp

@@ -58,7 +58,6 @@ class HandModel:
         self.plant.Finalize()
         self.context: Context = self.plant.CreateDefaultContext()
         self.tip_frames = [self.plant.GetFrameByName(f"finger{k}_tip") for k in range(N_FINGERS)]
-        self.tip_bodies = [f.body() for f in self.tip_frames]
         joints = [
             self.plant.GetJointByName(f"finger{k}_j{i + 1}")
             for k in range(N_FINGERS)
@@ -146,6 +145,25 @@ class HandModel:
         p_WC.flags.writeable = n_W.flags.writeable = False
         self._surface = (p_key, (p_WC, n_W))
         return p_WC, n_W
+
+    def contact_points(self, p_TC: np.ndarray, in_contact: np.ndarray):
+        """p_W (4, 3) and n_W (4, 3): the tactile contact point and inward normal of each
+        fingertip in contact, the fingertip-sphere centre (and the tactile guess of the normal)
+        of one that is not (fresh arrays, the caller's to change). Without a reading there is no
+        contact point; the sphere's centre is where the fingertip is, within its radius."""
+        p_W, n_W = self.contact_rows(p_TC, np.asarray(in_contact).tolist())
+        return np.array(p_W), np.array(n_W)
+
+    def contact_rows(self, p_TC: np.ndarray, in_contact: list) -> tuple[list, list]:
+        """contact_points as float lists (rows [x, y, z]), ``in_contact`` a list of floats."""
+        p_WC, n_W = self.surface_points(p_TC)  # read-only
+        p_W = p_WC.tolist()
+        free = [k for k, c in enumerate(in_contact) if c <= 0.5]
+        if free:
+            centres = self.fingertip_frames()[0].tolist()
+            for k in free:
+                p_W[k] = centres[k]
+        return p_W, n_W.tolist()
 
     def _spatial_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
         """Jw, Jv (4, 3, 3): finger k's block of the angular and translational velocity

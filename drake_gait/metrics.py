@@ -6,7 +6,6 @@ from drake_gait import quality
 from drake_gait.hand import N_FINGERS, N_JOINTS, HandModel
 from drake_gait.scenario import QualityConfig
 from drake_gait.sim.tactile import CONTACT_THRESHOLD
-from drake_gait.systems.quality_analyzer import contact_points
 
 DROP_HEIGHT = 0.02
 """"fell": the object is this far (m) below the height the task wants it at — well below its
@@ -164,7 +163,7 @@ def measured_quality(log: dict, hand: HandModel, config: QualityConfig) -> np.nd
             rows.append((np.nan, np.nan, np.nan))
             continue
         hand.update(q)
-        p_W, n_W = contact_points(hand, p_TC, f_n > CONTACT_THRESHOLD)
+        p_W, n_W = hand.contact_points(p_TC, f_n > CONTACT_THRESHOLD)
         k = int(b) if b >= 0 else quality.choose_breaking_finger(
             q.reshape(N_FINGERS, N_JOINTS), q_min, q_max, p_W, config.w1, config.w2, n_W=n_W,
             max_normal_gap=config.max_normal_gap)

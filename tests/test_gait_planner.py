@@ -320,13 +320,12 @@ def _opened(hand, opened):
     """q with the J1 of each finger in ``opened`` opened by 0.15 rad (its fingertip drops),
     its p_TC, finger 0's fingertip Jacobian and the four contact points in W."""
     from drake_gait.bench import tactile_toward_axis
-    from drake_gait.systems.quality_analyzer import contact_points
 
     q = BENCH_POSTURE.copy()
     q[[3 * k for k in opened]] -= 0.15
     p_TC = tactile_toward_axis(hand, q)
     hand.update(q)
-    p_W, _ = contact_points(hand, p_TC, np.ones(4))
+    p_W, _ = hand.contact_points(p_TC, np.ones(4))
     return q, p_TC, hand.jacobian(0, p_TC[:3]), p_W
 
 
@@ -364,8 +363,7 @@ def test_grasp_plane_is_kept_in_the_objects_frame_from_the_first_gait_tick(hand,
     object only: a holding contact that moves later does not move it (when the plane ran
     through the holding contacts, it rose gait by gait and the grasp climbed the object)."""
     hand.update(BENCH_POSTURE)
-    from drake_gait.systems.quality_analyzer import contact_points
-    h_first = contact_points(hand, p_TC, np.ones(4))[0][1:, 2].mean()
+    h_first = hand.contact_points(p_TC, np.ones(4))[0][1:, 2].mean()
     q, p_TC_now, J, p_W = _opened(hand, [0, 1])  # finger 1 holds, lower than at the tick
     assert p_W[1:, 2].mean() - h_first < -1e-3  # the premise
     lift = 0.004  # and the object is 4 mm higher

@@ -14,7 +14,6 @@ from drake_gait.systems.quality_analyzer import (
     HOLD,
     RELEASE,
     GraspQualityAnalyzer,
-    contact_points,
 )
 
 # Above any Q this hand reaches (Q_o is a few 1e-3 m^2, Q_h <= 0): every tick "wants" a gait.
@@ -107,13 +106,13 @@ def test_quality_matches_the_quality_module(hand, p_TC):
 
 def test_contact_points_of_a_finger_out_of_contact_is_its_sphere_centre(hand, p_TC):
     hand.update(BENCH_POSTURE)
-    p_W, n_W = contact_points(hand, p_TC, np.array([1.0, 0.0, 1.0, 1.0]))
+    p_W, n_W = hand.contact_points(p_TC, np.array([1.0, 0.0, 1.0, 1.0]))
     p_WC = np.array([hand.X_WT(k) @ p_TC[3 * k : 3 * k + 3] for k in range(4)])
     np.testing.assert_allclose(p_W[[0, 2, 3]], p_WC[[0, 2, 3]], atol=1e-15)
     np.testing.assert_array_equal(p_W[1], hand.fingertip_positions()[1])
     np.testing.assert_allclose(n_W, (p_WC - hand.fingertip_positions()) / 0.01, atol=1e-12)
     p_W[0] = n_W[0] = 0.0  # copies the caller may change
-    np.testing.assert_allclose(contact_points(hand, p_TC, np.ones(4))[0][0], p_WC[0], atol=1e-15)
+    np.testing.assert_allclose(hand.contact_points(p_TC, np.ones(4))[0][0], p_WC[0], atol=1e-15)
 
 
 def test_a_gaiting_finger_in_the_air_counts_at_its_sphere_centre(hand, p_TC):
@@ -223,7 +222,7 @@ def test_max_normal_gap_passes_over_a_finger_whose_partners_cannot_squeeze(hand,
     R_WT = hand.X_WT(0).rotation()
     p_TC = p_TC.copy()
     p_TC[:3] = R_WT.inverse() @ (RotationMatrix.MakeZRotation(np.radians(30)) @ (R_WT @ p_TC[:3]))
-    p_W, n_W = contact_points(hand, p_TC, np.ones(4))
+    p_W, n_W = hand.contact_points(p_TC, np.ones(4))
     assert quality.normal_gap(p_W[:3], n_W[:3]) == pytest.approx(np.radians(210), abs=1e-6)
     chosen = {}
     for gap in (0.0, 3.4):

@@ -20,7 +20,6 @@ from drake_gait import quality
 from drake_gait.gait_lp import GaitLp, orthonormal_rows
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, N_JOINTS, HandModel, finger_slice
 from drake_gait.scenario import GaitLawConfig, GaitLpConfig, QualityConfig
-from drake_gait.systems.quality_analyzer import contact_points
 from drake_gait.systems.timing import TickTimer
 
 # Layout of the memory group of the discrete state: [qdot_des_prev (3), finger]. The
@@ -243,7 +242,7 @@ class FingerGaitPlanner(LeafSystem):
         s = finger_slice(k)
         hand = self._hand
         hand.update(q)
-        p_W, n_W = contact_points(hand, p_TC, in_contact)
+        p_W, n_W = hand.contact_points(p_TC, in_contact)
         touching = in_contact[k] > 0.5
         J = hand.contact_jacobians(p_TC)[k] if touching else hand.jacobian(k)
         p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call

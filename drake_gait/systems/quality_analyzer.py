@@ -39,28 +39,6 @@ _NO_RELEASE = [-1.0, 0.0]
 """The ``release`` output outside RELEASE: no finger, no load."""
 
 
-def contact_points(hand: HandModel, p_TC: np.ndarray, in_contact: np.ndarray):
-    """p_W (4, 3) and n_W (4, 3) for an updated ``hand``: the tactile contact point and inward
-    normal of each fingertip in contact, the fingertip-sphere centre (and the tactile guess of
-    the normal) of one that is not (fresh arrays, the caller's to change). Without a reading
-    there is no contact point; the sphere's centre is where the fingertip is, within its
-    radius."""
-    p_W, n_W = _contact_rows(hand, p_TC, np.asarray(in_contact).tolist())
-    return np.array(p_W), np.array(n_W)
-
-
-def _contact_rows(hand: HandModel, p_TC: np.ndarray, in_contact: list) -> tuple[list, list]:
-    """contact_points as float lists (rows [x, y, z]), ``in_contact`` a list of floats."""
-    p_WC, n_W = hand.surface_points(p_TC)  # read-only
-    p_W = p_WC.tolist()
-    free = [k for k, c in enumerate(in_contact) if c <= 0.5]
-    if free:
-        centres = hand.fingertip_frames()[0].tolist()
-        for k in free:
-            p_W[k] = centres[k]
-    return p_W, n_W.tolist()
-
-
 class GraspQualityAnalyzer(LeafSystem):
     """Grasp quality (eqs. (1)–(3)), the breaking finger I_b and the gait mode (§3).
 
@@ -214,7 +192,7 @@ class GraspQualityAnalyzer(LeafSystem):
 
             hand, cfg = self._hand, self._config
             hand.update(q_array)
-            p_W, n_W = _contact_rows(hand, p_TC, in_contact)
+            p_W, n_W = hand.contact_rows(p_TC, in_contact)
             Q_h, manipulability = quality._manipulabilities(q, self._q_mid, self._q_range)
             if mode == HOLD:
                 k, partners = quality._breaking_finger(
