@@ -91,7 +91,7 @@ def _add_sensors_and_task(builder, scenario, world, timer):
     builder.Connect(plant.get_body_poses_output_port(), tactile.GetInputPort("body_poses"))
     push = builder.AddSystem(ObjectDisturbance(plant, world.object_body, scenario.disturbance))
     builder.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
-    desired = builder.AddSystem(DesiredObjectMotion(scenario.task))
+    desired = builder.AddSystem(DesiredObjectMotion(scenario.task, scenario.controller.period))
     logged = {
         "state": plant.get_state_output_port(),
         "normal_force": tactile.GetOutputPort("normal_force"),

@@ -321,6 +321,31 @@ def compute_metrics(log: dict, lift_duration: float, pedestal_clearance, wall_ti
     return metrics
 
 
+def goal_metrics(t: np.ndarray, pose: np.ndarray, goals: list[float], tolerance: float,
+                 dwell: float) -> dict:
+    """How the object met a sequence of yaw goals (rad, from its start), from the logged truth:
+    goal k counts as reached when, after goal k-1 was, the object's yaw has stayed within
+    ``tolerance`` of it for ``dwell`` s. ``goal_times_s``: when each was reached;
+    ``goals_per_minute``: the goals reached per minute up to the last of them;
+    ``median_goal_time_s``: the median time from one goal (or the start) to the next."""
+    yaw = unwrapped_yaw(pose) - unwrapped_yaw(pose)[0] if len(t) else np.zeros(0)
+    times, start = [], 0
+    for goal in goals:
+        near = np.abs(yaw[start:] - goal) <= tolerance
+        hits = np.flatnonzero(_lasted(t[start:], near, dwell))
+        if not len(hits):
+            break
+        start += int(hits[0])
+        times.append(float(t[start]))
+    gaps = np.diff([t[0] if len(t) else 0.0, *times])
+    return {
+        "goals_reached": len(times),
+        "goal_times_s": times,
+        "goals_per_minute": 60.0 * len(times) / (times[-1] - t[0]) if times else 0.0,
+        "median_goal_time_s": float(np.median(gaps)) if times else None,
+    }
+
+
 def _max(values: np.ndarray) -> float | None:
     """The largest finite value, or None when there is none."""
     finite = values[np.isfinite(values)]

@@ -33,6 +33,7 @@ from drake_gait.metrics import (
     DROP_REASONS,
     compute_metrics,
     drop_time,
+    goal_metrics,
     json_safe,
     measured_quality,
 )
@@ -245,6 +246,10 @@ def _finish(scenario, out, handles, root, monitor, meshcat, wall_start, stopped,
         handles.timer.summary() if handles.timer else None,
         counts.get("lp_failures", 0) + counts.get("qp_failures", 0))
     metrics.update(counts)
+    task = scenario.task
+    if task.goals:
+        metrics.update(goal_metrics(log["t"], log["object_pose"], task.goals,
+                                    task.goal_tolerance, task.goal_dwell))
     if handles.timer:
         metrics["sensing_tick_ms"] = handles.timer.sensing_summary()
     metrics["faults"] = monitor.episodes

@@ -15,6 +15,7 @@ import types
 import typing
 from pathlib import Path
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -113,13 +114,39 @@ def within(low, high, *, open_low: bool = False, open_high: bool = False):
 
 
 @dc.dataclass
+class Waypoint:
+    """A pose the desired motion passes through at ``time`` (s from the start), relative to the
+    object's start: its yaw about world z (rad), its position offset (m, world frame; the lift
+    comes on top) and its tilt, roll and pitch (rad)."""
+
+    time: float = 0.0
+    yaw: float = 0.0
+    position: list[float] = checked([0.0, 0.0, 0.0], numbers(3))
+    roll: float = 0.0
+    pitch: float = 0.0
+
+
+@dc.dataclass
 class TaskConfig:
-    """The desired object motion of the paper's §6.3: lift along +z, then turn about +z."""
+    """The desired object motion: lift along +z, then the paper's §6.3 constant turn about +z,
+    or a path through ``waypoints``, or a sequence of yaw ``goals``
+    (:mod:`drake_gait.systems.desired_motion`)."""
 
     lift: float = checked(0.011, non_negative)
     lift_duration: float = checked(1.0, positive)
     yaw_rate: float = 0.2
+    """The paper's constant turn (rad/s), used when neither waypoints nor goals are given."""
     duration: float = checked(66.0, positive)
+    waypoints: list[Waypoint] = dc.field(default_factory=list)
+    """A smooth path through these (times increasing, after 0), from rest to rest."""
+    goals: list[float] = dc.field(default_factory=list)
+    """Yaw goals (rad, relative to the start), reached in turn."""
+    goal_tolerance: float = checked(0.05, positive)
+    """A goal is held when the yaw is within this (rad) of it..."""
+    goal_dwell: float = checked(1.0, non_negative)
+    """...for this long (s); then the turn to the next begins."""
+    max_yaw_rate: float = checked(0.6, positive)
+    """rad/s: a waypoint path faster than this is refused; a goal's turn peaks at it."""
 
 
 @dc.dataclass
@@ -781,6 +808,7 @@ def validate(s: Scenario) -> None:
             f"{FINGERTIP_FRICTION} combined with any object), got {o.friction}")
 
     _check_fields(s, "")
+    _check_motion(s.task)
     p = s.plant
     _positive("plant.time_step", p.time_step)  # the sensors and controllers need a discrete plant
     _positive("plant.penetration_allowance", p.penetration_allowance)
@@ -792,6 +820,40 @@ def validate(s: Scenario) -> None:
         if getattr(p, name) not in allowed:
             raise ScenarioError(
                 f"plant.{name}: unknown value {getattr(p, name)!r}; one of {list(allowed)}")
+
+
+def _check_motion(task: TaskConfig) -> None:
+    """A waypoint path goes forward in time, tilts at most MAX_TILT and turns no faster than
+    ``max_yaw_rate`` (sampled at 100 Hz along Drake's spline, as the controller follows it)."""
+    from drake_gait.systems.desired_motion import MAX_TILT, waypoint_path  # it imports this
+
+    if task.waypoints and task.goals:
+        raise ScenarioError("task.goals: give waypoints or goals, not both")
+    previous = 0.0
+    for i, w in enumerate(task.waypoints):
+        if not w.time > previous:
+            raise ScenarioError(f"task.waypoints[{i}].time: {w.time} s is not after the "
+                                f"previous waypoint's ({previous} s; the path starts at 0)")
+        previous = w.time
+    if not task.waypoints:
+        return
+    path = waypoint_path(task)
+    t = np.arange(0.0, path.end_time(), 0.01)
+    s, s_dot = (np.hstack([path.derivative(d).value(x) for x in t]) for d in (0, 1))
+    times = [0.0] + [w.time for w in task.waypoints]
+    for row, name in ((3, "roll"), (4, "pitch")):
+        k = int(np.argmax(np.abs(s[row])))
+        if abs(s[row, k]) > MAX_TILT:
+            i = min(int(np.searchsorted(times, t[k], side="right")), len(task.waypoints)) - 1
+            raise ScenarioError(
+                f"task.waypoints[{max(i, 0)}].{name}: the path tilts {abs(s[row, k]):.3f} rad "
+                f"near t = {t[k]:.2f} s, more than {MAX_TILT} rad")
+    k = int(np.argmax(np.abs(s_dot[5])))
+    if abs(s_dot[5, k]) > task.max_yaw_rate:
+        i = min(int(np.searchsorted(times, t[k], side="right")), len(task.waypoints)) - 1
+        raise ScenarioError(
+            f"task.waypoints[{max(i, 0)}].yaw: the path turns at {abs(s_dot[5, k]):.3f} rad/s "
+            f"near t = {t[k]:.2f} s, faster than task.max_yaw_rate ({task.max_yaw_rate})")
 
 
 def _check_fields(node, path: str) -> None:

@@ -106,3 +106,22 @@ def test_the_sample_before_a_gait_is_measured_with_the_finger_about_to_break(han
     two = {name: np.concatenate([value, value]) for name, value in sample.items()}
     two["breaking_finger"] = np.array([-1, k])
     np.testing.assert_allclose(measured_quality(two, hand, config), [as_k, as_k])
+
+
+def test_goals_are_reached_in_turn_when_held_for_the_dwell():
+    from drake_gait.metrics import goal_metrics
+
+    t = np.arange(0.0, 20.0, 0.01)
+    # Yaw: to 1 rad by 4 s, held to 8 s; to -0.5 rad by 12 s but only briefly within 0.05 of
+    # it (an overshoot), then held from 15 s.
+    yaw = np.interp(t, [0, 4, 8, 12, 12.3, 12.6, 15, 20], [0, 1, 1, -0.5, -0.6, -0.6, -0.5, -0.5])
+    pose = np.zeros((len(t), 7))
+    pose[:, 3], pose[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+    m = goal_metrics(t, pose, [1.0, -0.5, 2.0], tolerance=0.05, dwell=1.0)
+    assert m["goals_reached"] == 2
+    # 1 rad: within 0.05 from 3.8 s, held 1 s at 4.8 s; -0.5 rad: from 13.8 s, at 14.8 s.
+    np.testing.assert_allclose(m["goal_times_s"], [4.8, 14.8], atol=0.011)
+    assert m["goals_per_minute"] == pytest.approx(60 * 2 / m["goal_times_s"][-1])
+    assert m["median_goal_time_s"] == pytest.approx(np.median([4.8, 14.8 - 4.8]), abs=0.02)
+    # The first goal counts before the second is sought: in reverse order, -0.5 comes first.
+    assert goal_metrics(t, pose, [-0.5, 1.0], 0.05, 1.0)["goals_reached"] == 1

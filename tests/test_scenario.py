@@ -300,3 +300,29 @@ def test_cylinder_paper_is_the_cylinder_with_the_paper_preset():
     assert paper.preset == "paper"
     for section in ("object", "task", "controller", "sensors", "actuator", "disturbance"):
         assert getattr(paper, section) == getattr(tuned, section), section
+
+
+@pytest.mark.parametrize("overrides, field", [
+    (["task.waypoints=[{time: 2.0, yaw: 3.0}]"], "task.waypoints[0].yaw: the path turns at"),
+    (["task.waypoints=[{time: 5.0, yaw: 1.0}, {time: 4.0}]"], "task.waypoints[1].time: 4.0 s"),
+    (["task.waypoints=[{time: 0.0}]"], "task.waypoints[0].time"),
+    (["task.waypoints=[{time: 5.0, roll: 0.3}]"], "task.waypoints[0].roll: the path tilts"),
+    (["task.waypoints=[{time: 5.0, pitch: 0.15}, {time: 6.0, pitch: -0.15}]"],
+     "task.waypoints[0].pitch"),  # the knots are within 0.2 rad, the spline before is not
+    (["task.waypoints=[{time: 5.0}]", "task.goals=[1.0]"], "task.goals: give waypoints or"),
+    (["task.waypoints=[{time: 5.0, position: [0.0, 0.0]}]"], "task.waypoints[0].position"),
+    (["task.max_yaw_rate=0.0"], "task.max_yaw_rate"),
+    (["task.goal_tolerance=-0.1"], "task.goal_tolerance"),
+])
+def test_a_bad_commanded_motion_is_refused_naming_its_field(overrides, field):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario("cylinder", overrides)
+    assert str(e.value).startswith(field) and "\n" not in str(e.value)
+
+
+def test_the_issue_s_waypoint_example_loads():
+    s = load_scenario("cylinder", [
+        "task.waypoints=[{time: 10.0, yaw: 2.0}, {time: 14.0, yaw: 2.0}, {time: 30.0, yaw: -1.5,"
+        " position: [0.004, 0.0, 0.0]}, {time: 40.0, yaw: 0.0, roll: 0.08, pitch: 0.0}]"])
+    assert [w.time for w in s.task.waypoints] == [10.0, 14.0, 30.0, 40.0]
+    assert s.task.waypoints[2].position == [0.004, 0.0, 0.0]

@@ -1,0 +1,62 @@
+# Turning at 0.2 rad/s for 66 s while the object circles 5 mm round in x-y every
+# 10 s and rolls +-0.08 rad every 20 s. Waypoints every 1.25 s (written by
+# tools/motion_scenarios.py).
+task:
+  duration: 66.0
+  waypoints:
+    - {time: 1.25, yaw: 0.25, position: [-0.00146, 0.00354, 0.0], roll: 0.0306}
+    - {time: 2.5, yaw: 0.5, position: [-0.005, 0.005, 0.0], roll: 0.0566}
+    - {time: 3.75, yaw: 0.75, position: [-0.00854, 0.00354, 0.0], roll: 0.0739}
+    - {time: 5.0, yaw: 1.0, position: [-0.01, 0.0, 0.0], roll: 0.08}
+    - {time: 6.25, yaw: 1.25, position: [-0.00854, -0.00354, 0.0], roll: 0.0739}
+    - {time: 7.5, yaw: 1.5, position: [-0.005, -0.005, 0.0], roll: 0.0566}
+    - {time: 8.75, yaw: 1.75, position: [-0.00146, -0.00354, 0.0], roll: 0.0306}
+    - {time: 10.0, yaw: 2.0, position: [0.0, -0.0, 0.0], roll: 0.0}
+    - {time: 11.25, yaw: 2.25, position: [-0.00146, 0.00354, 0.0], roll: -0.0306}
+    - {time: 12.5, yaw: 2.5, position: [-0.005, 0.005, 0.0], roll: -0.0566}
+    - {time: 13.75, yaw: 2.75, position: [-0.00854, 0.00354, 0.0], roll: -0.0739}
+    - {time: 15.0, yaw: 3.0, position: [-0.01, 0.0, 0.0], roll: -0.08}
+    - {time: 16.25, yaw: 3.25, position: [-0.00854, -0.00354, 0.0], roll: -0.0739}
+    - {time: 17.5, yaw: 3.5, position: [-0.005, -0.005, 0.0], roll: -0.0566}
+    - {time: 18.75, yaw: 3.75, position: [-0.00146, -0.00354, 0.0], roll: -0.0306}
+    - {time: 20.0, yaw: 4.0, position: [0.0, -0.0, 0.0], roll: -0.0}
+    - {time: 21.25, yaw: 4.25, position: [-0.00146, 0.00354, 0.0], roll: 0.0306}
+    - {time: 22.5, yaw: 4.5, position: [-0.005, 0.005, 0.0], roll: 0.0566}
+    - {time: 23.75, yaw: 4.75, position: [-0.00854, 0.00354, 0.0], roll: 0.0739}
+    - {time: 25.0, yaw: 5.0, position: [-0.01, 0.0, 0.0], roll: 0.08}
+    - {time: 26.25, yaw: 5.25, position: [-0.00854, -0.00354, 0.0], roll: 0.0739}
+    - {time: 27.5, yaw: 5.5, position: [-0.005, -0.005, 0.0], roll: 0.0566}
+    - {time: 28.75, yaw: 5.75, position: [-0.00146, -0.00354, 0.0], roll: 0.0306}
+    - {time: 30.0, yaw: 6.0, position: [0.0, -0.0, 0.0], roll: 0.0}
+    - {time: 31.25, yaw: 6.25, position: [-0.00146, 0.00354, 0.0], roll: -0.0306}
+    - {time: 32.5, yaw: 6.5, position: [-0.005, 0.005, 0.0], roll: -0.0566}
+    - {time: 33.75, yaw: 6.75, position: [-0.00854, 0.00354, 0.0], roll: -0.0739}
+    - {time: 35.0, yaw: 7.0, position: [-0.01, 0.0, 0.0], roll: -0.08}
+    - {time: 36.25, yaw: 7.25, position: [-0.00854, -0.00354, 0.0], roll: -0.0739}
+    - {time: 37.5, yaw: 7.5, position: [-0.005, -0.005, 0.0], roll: -0.0566}
+    - {time: 38.75, yaw: 7.75, position: [-0.00146, -0.00354, 0.0], roll: -0.0306}
+    - {time: 40.0, yaw: 8.0, position: [0.0, -0.0, 0.0], roll: -0.0}
+    - {time: 41.25, yaw: 8.25, position: [-0.00146, 0.00354, 0.0], roll: 0.0306}
+    - {time: 42.5, yaw: 8.5, position: [-0.005, 0.005, 0.0], roll: 0.0566}
+    - {time: 43.75, yaw: 8.75, position: [-0.00854, 0.00354, 0.0], roll: 0.0739}
+    - {time: 45.0, yaw: 9.0, position: [-0.01, 0.0, 0.0], roll: 0.08}
+    - {time: 46.25, yaw: 9.25, position: [-0.00854, -0.00354, 0.0], roll: 0.0739}
+    - {time: 47.5, yaw: 9.5, position: [-0.005, -0.005, 0.0], roll: 0.0566}
+    - {time: 48.75, yaw: 9.75, position: [-0.00146, -0.00354, 0.0], roll: 0.0306}
+    - {time: 50.0, yaw: 10.0, position: [0.0, -0.0, 0.0], roll: 0.0}
+    - {time: 51.25, yaw: 10.25, position: [-0.00146, 0.00354, 0.0], roll: -0.0306}
+    - {time: 52.5, yaw: 10.5, position: [-0.005, 0.005, 0.0], roll: -0.0566}
+    - {time: 53.75, yaw: 10.75, position: [-0.00854, 0.00354, 0.0], roll: -0.0739}
+    - {time: 55.0, yaw: 11.0, position: [-0.01, -0.0, 0.0], roll: -0.08}
+    - {time: 56.25, yaw: 11.25, position: [-0.00854, -0.00354, 0.0], roll: -0.0739}
+    - {time: 57.5, yaw: 11.5, position: [-0.005, -0.005, 0.0], roll: -0.0566}
+    - {time: 58.75, yaw: 11.75, position: [-0.00146, -0.00354, 0.0], roll: -0.0306}
+    - {time: 60.0, yaw: 12.0, position: [0.0, -0.0, 0.0], roll: -0.0}
+    - {time: 61.25, yaw: 12.25, position: [-0.00146, 0.00354, 0.0], roll: 0.0306}
+    - {time: 62.5, yaw: 12.5, position: [-0.005, 0.005, 0.0], roll: 0.0566}
+    - {time: 63.75, yaw: 12.75, position: [-0.00854, 0.00354, 0.0], roll: 0.0739}
+    - {time: 65.0, yaw: 13.0, position: [-0.01, 0.0, 0.0], roll: 0.08}
+    - {time: 66.25, yaw: 13.25, position: [-0.00854, -0.00354, 0.0], roll: 0.0739}
+    - {time: 67.5, yaw: 13.5, position: [-0.005, -0.005, 0.0], roll: 0.0566}
+    - {time: 68.75, yaw: 13.75, position: [-0.00146, -0.00354, 0.0], roll: 0.0306}
+    - {time: 70.0, yaw: 14.0, position: [0.0, -0.0, 0.0], roll: 0.0}
