@@ -4,7 +4,9 @@ pose_error.png — Fig. 7: position and orientation error against time, gait win
 quality.png — Fig. 8: the LP's optimal Q̇, the analyzer's Q beside the Q measured from the
 logged state afterwards (metrics.measured_quality) with each gait's two ends, and Q_h, Q_o;
 contact.png — the fingertips' normal forces and the joints' travel within their limits;
-grasp.png — where the fingertips hold the object: how far round from the hand's home, how high.
+grasp.png — where the fingertips hold the object: how far round from the hand's home, how high;
+motion.png — for a commanded path that moves the object sideways or tilts it: its x-y offset and
+its roll and pitch from the start, desired against actual.
 """
 
 from pathlib import Path
@@ -20,6 +22,7 @@ from drake_gait.metrics import (  # noqa: E402
     gait_ends,
     gait_windows,
     orientation_error,
+    quat_to_rotation,
     unwrapped_yaw,
 )
 
@@ -96,7 +99,42 @@ def plot_run(log: dict, out: Path, hand) -> list[Path]:
     axes[1].set_ylabel("above the object's origin (mm)")
     paths.append(_finish(fig, axes, t, b, "Where the fingertips hold the object (hand frame; "
                          "home: the joints mid-range)", out / "grasp.png"))
+
+    if len(t) and _moves_off_the_axis(desired):
+        paths.append(_plot_motion(t, pose, desired, b, out / "motion.png"))
     return paths
+
+
+def _moves_off_the_axis(desired: np.ndarray) -> bool:
+    """Whether the desired path leaves the start's position sideways (0.1 mm) or tilts (1e-3)."""
+    xy, tilt = _offset_and_tilt(desired, desired[0])
+    return bool(np.abs(xy).max() > 1e-4 or np.abs(tilt).max() > 1e-3)
+
+
+def _plot_motion(t, pose, desired, breaking_finger, path: Path) -> Path:
+    """motion.png: the x-y offset and the tilt from the start, desired against actual."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for poses, style, who in ((pose, "-", ""), (desired, "--", "desired ")):
+        xy, tilt = _offset_and_tilt(poses, desired[0])
+        for i, name in enumerate("xy"):
+            axes[0].plot(t, 1e3 * xy[:, i], style, color=f"C{i}", label=who + name)
+        for i, name in enumerate(("roll", "pitch")):
+            axes[1].plot(t, tilt[:, i], style, color=f"C{i + 2}", label=who + name)
+    axes[0].set_ylabel("offset from the start (mm)")
+    axes[1].set_ylabel("tilt (rad)")
+    for ax in axes:
+        ax.legend(loc="upper right", ncol=4)
+    return _finish(fig, axes, t, breaking_finger, "The commanded path's offset and tilt, "
+                   "desired (dashed) against actual", path)
+
+
+def _offset_and_tilt(poses: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x-y offsets (N, 2) from ``start`` and roll, pitch (N, 2) of R R_startᵀ (poses as
+    [x, y, z, qw, qx, qy, qz]; R = Rz(yaw) Ry(pitch) Rx(roll) R_start, as the path has them)."""
+    R = quat_to_rotation(poses[:, 3:]) @ quat_to_rotation(start[None, 3:])[0].T
+    tilt = np.stack([np.arctan2(R[:, 2, 1], R[:, 2, 2]), -np.arcsin(np.clip(R[:, 2, 0], -1, 1))],
+                    axis=1)
+    return poses[:, :2] - start[:2], tilt
 
 
 def _error_panels(axes, t, pose, desired) -> None:

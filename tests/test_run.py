@@ -280,3 +280,31 @@ def test_report_of_a_run_whose_scenario_no_longer_loads_still_reports(short_run,
 def test_report_of_a_directory_without_a_run_is_bad_input(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "not a run" in capsys.readouterr().err
+
+
+def test_a_waypoint_path_is_followed_and_drawn(tmp_path):
+    # 2 mm sideways and 0.05 rad of roll by 2 s, back to the start's yaw: the path's figure is
+    # drawn, and the object follows it within a millimetre.
+    out = tmp_path / "path"
+    assert main(["run", "cylinder", "--out", str(out), "--no-recording", "--set",
+                 "task.duration=2.0", "--set",
+                 "task.waypoints=[{time: 2.0, yaw: 0.1, position: [0.002, 0.0, 0.0], "
+                 "roll: 0.05}]"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["max_position_error_m"] < 0.001
+    log = np.load(out / "log.npz")
+    assert log["object_pose"][-1, 0] - log["object_pose"][0, 0] == pytest.approx(0.002, abs=5e-4)
+    assert (out / "motion.png").stat().st_size > 10_000
+    assert "goals_reached" not in metrics
+
+
+def test_goals_are_reached_and_counted(tmp_path):
+    out = tmp_path / "goals"
+    assert main(["run", "cylinder", "--out", str(out), "--no-recording", "--set",
+                 "task.duration=3.0", "--set", "task.goals=[0.3, 0.1]", "--set",
+                 "task.goal_dwell=0.3"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    # 0.3 rad at 0.6 rad/s at most: 0.94 s of turn, 0.3 s of dwell; then back to 0.1 rad.
+    assert metrics["goals_reached"] == 2
+    assert 0.8 < metrics["goal_times_s"][0] < 1.6 < metrics["goal_times_s"][1] < 3.0
+    assert not (out / "motion.png").exists()  # a turn about z only
