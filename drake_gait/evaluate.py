@@ -64,11 +64,22 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
 }
 """What ``drake-gait eval`` runs and judges by default: every row passes today."""
 
+TRACKED = (HELD, _at_most("max_position_error_m", 0.005),
+           _at_most("max_orientation_error_rad", 0.03))
+"""A commanded path followed closely (issue 30's reversal, circle and tilt)."""
+
 ON_REQUEST: dict[str, tuple[Target, ...]] = {
     # The paper's controller as written (every extension off, §6.2's values) against the
     # paper's own targets: the baseline the extensions are measured against
     # (docs/extensions.md). It fails them, so it runs only when named.
     "cylinder_paper": PAPER,
+    # Commanded motions that the relocations cannot keep pace with yet (docs/design.md §5):
+    # a turn faster than the paper's falls behind. Named, they run and are judged.
+    "reversal": TRACKED,
+    "fast": (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
+             _at_most("max_orientation_error_rad", 0.05)),
+    "circle_tilt": TRACKED,
+    "goals": (HELD, _at_least("goals_reached", 20), ON_PATH),
 }
 TARGETS = {**ACCEPTANCE, **ON_REQUEST}
 
