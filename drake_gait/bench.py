@@ -166,7 +166,7 @@ def micro_benchmarks(n: int = 2000) -> dict:
                                           config.period, config.gait_law.normal_force)
     context, state = _fixed_context(
         manipulation, q, in_contact=np.ones(N_FINGERS), p_TC=p_TC, breaking_finger=[-1.0],
-        X_WO=RigidTransform(), X_WOd=RigidTransform(), V_WO=SpatialVelocity.Zero(),
+        X_WO=RigidTransform(), X_WOd=RigidTransform(), V_WO=np.zeros(6),
         V_WOd=SpatialVelocity(w=omega, v=np.zeros(3)),
         A_WOd=SpatialAcceleration.Zero(), release=[-1.0, 0.0])
     for _ in range(10):

@@ -150,11 +150,13 @@ def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
     return np.concatenate([p_error, rotation_vector])
 
 
-def velocity_error(V_WO: SpatialVelocity, V_WOd: SpatialVelocity) -> np.ndarray:
+def velocity_error(V_WO, V_WOd: SpatialVelocity) -> np.ndarray:
     """The velocity error ``ė = ẋ_o - ẋ_des`` of eq. (11), (6,) in W, in the paper's order
-    ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``)."""
+    ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``), from
+    the tracked twist ``V_WO`` = [v_WO; w_WO] (6, the TwistEstimator's order) and the desired
+    one."""
+    vx, vy, vz, wx, wy, wz = np.asarray(V_WO, dtype=float).tolist()
     # SpatialVelocity's coefficients are [w; v]: the paper's order puts v first.
-    wx, wy, wz, vx, vy, vz = V_WO.get_coeffs().tolist()
     dx, dy, dz, ux, uy, uz = V_WOd.get_coeffs().tolist()
     return np.array([vx - ux, vy - uy, vz - uz, wx - dx, wy - dy, wz - dz])
 

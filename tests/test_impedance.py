@@ -81,7 +81,7 @@ def test_zero_error_gives_gravity_plus_feedforward():
     V = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.01])
     a_des = np.array([0.1, -0.2, 0.3])
     e = pose_error(X, X)
-    e_dot = velocity_error(V, V)
+    e_dot = velocity_error([0.0, 0.0, 0.01, 0.0, 0.0, 0.2], V)
     integral = integrate_error(np.zeros(6), e, 0.001, gains)
     F = impedance_wrench(e, e_dot, integral, a_des, MASS, gains)
     np.testing.assert_allclose(F, [0.05, -0.1, MASS * (G + 0.3), 0, 0, 0], atol=1e-12)
@@ -106,7 +106,7 @@ def test_stiffness_term_restores():
 def test_damping_term_opposes_velocity_error():
     gains = ImpedanceGains(PAPER)
     X = RigidTransform([0.0, 0.0, 0.06])
-    V = SpatialVelocity(w=[0.0, 0.0, 0.5], v=[0.1, 0.0, 0.0])
+    V = [0.1, 0.0, 0.0, 0.0, 0.0, 0.5]  # [v; ω]
     V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.0, 0.0, 0.0])
     e = pose_error(X, X)
     integral = integrate_error(np.zeros(6), e, 0.0, gains)
@@ -123,7 +123,7 @@ def test_integral_grows_as_e_dt_over_ticks():
     X_d = RigidTransform([0.0, 0.0, 0.06])
     X = RigidTransform(RotationMatrix.MakeZRotation(0.01), [0.001, 0.0, 0.058])
     e = pose_error(X, X_d)
-    e_dot = velocity_error(ZERO_V, ZERO_V)
+    e_dot = velocity_error(np.zeros(6), ZERO_V)
     dt = 0.001
     static = impedance_wrench(e, np.zeros(6), np.zeros(6), np.zeros(3), MASS, gains)
     integral = np.zeros(6)
@@ -185,7 +185,7 @@ def test_gains_are_the_configs():
 
 
 def test_velocity_error_is_translational_first():
-    V = SpatialVelocity(w=[0.1, 0.2, 0.3], v=[1.0, 2.0, 3.0])
+    V = [1.0, 2.0, 3.0, 0.1, 0.2, 0.3]  # [v; ω], as the TwistEstimator gives it
     V_d = SpatialVelocity(w=[0.0, 0.0, 0.2], v=[0.5, 0.0, 0.0])
     np.testing.assert_allclose(velocity_error(V, V_d), [0.5, 2.0, 3.0, 0.1, 0.2, 0.1])
 

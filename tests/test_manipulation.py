@@ -52,7 +52,7 @@ def make(hand, p_TC, config=CONFIG, mass=MASS, breaking=-1.0, in_contact=(1, 1, 
     dut.GetInputPort("breaking_finger").FixValue(context, [float(breaking)])
     dut.GetInputPort("X_WO").FixValue(context, RigidTransform() if X_WO is None else X_WO)
     dut.GetInputPort("X_WOd").FixValue(context, RigidTransform())
-    dut.GetInputPort("V_WO").FixValue(context, SpatialVelocity.Zero())
+    dut.GetInputPort("V_WO").FixValue(context, np.zeros(6))
     dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity.Zero())
     dut.GetInputPort("A_WOd").FixValue(context, SpatialAcceleration.Zero())
     dut.GetInputPort("release").FixValue(context, [-1.0, 0.0])
@@ -101,7 +101,7 @@ def test_contact_damping_brakes_a_fingertip_sliding_on_the_object(hand, p_TC):
     out = {}
     for name, config in (("plain", CONFIG), ("damped", damped)):
         dut, context = make(hand, p_TC, config=config)
-        dut.GetInputPort("V_WO").FixValue(context, SpatialVelocity(w, np.zeros(3)))
+        dut.GetInputPort("V_WO").FixValue(context, np.r_[np.zeros(3), w])
         out[name] = outputs(dut, context)
     np.testing.assert_allclose(out["damped"]["f"], out["plain"]["f"], atol=1e-12)
     other, p_WC, _ = contacts(p_TC)

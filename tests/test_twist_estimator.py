@@ -47,8 +47,7 @@ def _position(dut, context):
 def test_the_twist_is_the_grasps_and_the_pose_moves_at_it(V):
     V = np.array(V)
     dut, context, _ = _estimator(V)
-    np.testing.assert_allclose(dut.GetOutputPort("V_WO").Eval(context).get_coeffs(),
-                               np.r_[V[3:], V[:3]], atol=1e-9)
+    np.testing.assert_allclose(dut.GetOutputPort("V_WO").Eval(context), V, atol=1e-9)
     np.testing.assert_allclose(_position(dut, context), P_WO)  # before any update: the frame
     simulator = Simulator(dut, context)
     simulator.AdvanceTo(10 * PERIOD + 1e-6)  # updates at 0, ..., 10 T: the estimate for 11 T
@@ -63,8 +62,7 @@ def test_a_gaiting_finger_does_not_count():
     x = dut.GetInputPort("hand_state").Eval(context).copy()
     x[12 + 3:12 + 6] += 1.0  # finger 1 slides on its own
     dut.GetInputPort("hand_state").FixValue(context, x)
-    np.testing.assert_allclose(dut.GetOutputPort("V_WO").Eval(context).get_coeffs(),
-                               np.r_[V[3:], V[:3]], atol=1e-9)
+    np.testing.assert_allclose(dut.GetOutputPort("V_WO").Eval(context), V, atol=1e-9)
 
 
 def test_a_new_frame_pulls_the_estimate_by_alpha_of_its_residual():

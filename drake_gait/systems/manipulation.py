@@ -174,7 +174,7 @@ class ManipulationController(LeafSystem):
         self._p_TC = self.DeclareVectorInputPort("p_TC", 3 * N_FINGERS)
         self._breaking = self.DeclareVectorInputPort("breaking_finger", 1)
         self._X_WO = self.DeclareAbstractInputPort("X_WO", AbstractValue.Make(RigidTransform()))
-        self._V_WO = self.DeclareAbstractInputPort("V_WO", AbstractValue.Make(SpatialVelocity()))
+        self._V_WO = self.DeclareVectorInputPort("V_WO", 6)  # [v; ω], the paper's order
         self._X_WOd = self.DeclareAbstractInputPort("X_WOd", AbstractValue.Make(RigidTransform()))
         self._V_WOd = self.DeclareAbstractInputPort("V_WOd", AbstractValue.Make(SpatialVelocity()))
         self._A_WOd = self.DeclareAbstractInputPort(
@@ -290,9 +290,9 @@ class ManipulationController(LeafSystem):
             # Slip damping: a viscous force on each holding fingertip towards the velocity of
             # the object's point it touches (tracked twist), so a fingertip that slides on the
             # object is braked rather than carried on by its own inertia.
-            w = V_WO.rotational()
+            w = V_WO[3:]
             r = p_WC - p_WO
-            v_obj = V_WO.translational() + r @ _skew(-w)  # w × r, row by row
+            v_obj = V_WO[:3] + r @ _skew(-w)  # w × r, row by row
             v_tip = (J @ x[N_Q:].reshape(N_FINGERS, N_JOINTS, 1))[:, :, 0]
             force = force + np.where(active[:, None], self._force_qp.contact_damping
                                      * (v_obj - v_tip), 0.0)

@@ -11,7 +11,6 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_gait.estimation import (
@@ -37,14 +36,15 @@ class TwistEstimator(LeafSystem):
     """X_WO and V_WO for the controller: the grasp's twist, and a pose carried at it and pulled
     towards each camera frame (:mod:`drake_gait.estimation`).
 
-    ``V_WO`` is the least-squares twist of the fingertips that hold (in contact and not the
-    breaking finger) from the encoders and the tactile contact locations, through the
-    controller's own HandModel; zero with fewer than three. ``X_WO`` is the estimate the state
-    holds for the next tick. Every ``period`` the update takes in the tracker's frame if it is
-    new (and finite: a frame that is not is skipped), by ``alpha`` of its residual against the
-    estimate of the frame's capture time, then carries the estimate one period on at ``V_WO``.
-    Before the first update ``X_WO`` passes the frame through, so that other systems'
-    initialization events (which run before any update) see the pose.
+    ``V_WO`` (6, [v_WO; ω_WO], the paper's order) is the least-squares twist of the fingertips
+    that hold (in contact and not the breaking finger) from the encoders and the tactile
+    contact locations, through the controller's own HandModel; zero with fewer than three.
+    ``X_WO`` is the estimate the state holds for the next tick. Every ``period`` the update
+    takes in the tracker's frame if it is new (and finite: a frame that is not is skipped), by
+    ``alpha`` of its residual against the estimate of the frame's capture time, then carries
+    the estimate one period on at ``V_WO``. Before the first update ``X_WO`` passes the frame
+    through, so that other systems' initialization events (which run before any update) see
+    the pose.
 
     .. pydrake_system::
 
@@ -87,9 +87,10 @@ class TwistEstimator(LeafSystem):
                 allocate=AbstractValue.Make(np.zeros(6)).Clone,
                 calc=lambda context, value: value.set_value(self._grasp_twist(context))),
             prerequisites_of_calc={self.xd_ticket(), self.all_input_ports_ticket()})
-        self.DeclareAbstractOutputPort(
-            "V_WO", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity,
-            prerequisites_of_calc={self._twist.ticket()})
+        # A vector port in the twist's own order: a SpatialVelocity built for the port and
+        # taken apart again by its reader cost ~30 µs a tick in the loop.
+        self.DeclareVectorOutputPort("V_WO", 6, self._calc_velocity,
+                                     prerequisites_of_calc={self._twist.ticket()})
 
     def _p_WO(self, context) -> list:
         x = context.get_discrete_state(self._state).value()
@@ -111,8 +112,7 @@ class TwistEstimator(LeafSystem):
         return grasp_twist(J, x[N_Q:], p_WC, self._p_WO(context), holding)
 
     def _calc_velocity(self, context, output):
-        vx, vy, vz, wx, wy, wz = self._twist.Eval(context)
-        output.set_value(SpatialVelocity(w=[wx, wy, wz], v=[vx, vy, vz]))
+        output.SetFromVector(self._twist.Eval(context))
 
     def _calc_pose(self, context, output):
         x = context.get_discrete_state(self._state).value()
