@@ -145,9 +145,11 @@ def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
     """
     R_err = X_WO.rotation().multiply(X_WOd.rotation().inverse())
     angle_axis = R_err.ToAngleAxis()
-    rotation_vector = angle_axis.angle() * angle_axis.axis()
-    p_error = X_WO.translation() - X_WOd.translation()
-    return np.concatenate([p_error, rotation_vector])
+    # In floats (the products and differences numpy's would be): one numpy call, not four.
+    angle = angle_axis.angle()
+    ax, ay, az = angle_axis.axis().tolist()
+    (px, py, pz), (dx, dy, dz) = X_WO.translation().tolist(), X_WOd.translation().tolist()
+    return np.array([px - dx, py - dy, pz - dz, angle * ax, angle * ay, angle * az])
 
 
 def velocity_error(V_WO, V_WOd: SpatialVelocity) -> np.ndarray:

@@ -10,6 +10,7 @@ and gravity come from the controller's own hand-only :class:`~drake_gait.hand.Ha
 from __future__ import annotations
 
 import contextlib
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,11 +85,6 @@ def _skew(w: np.ndarray) -> np.ndarray:
     """[w]×, the matrix with [w]× r = w × r."""
     wx, wy, wz = w.tolist()
     return np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-
-
-def _all_finite(*arrays) -> bool:
-    # One isfinite over the lot: a per-array np.all costs ~5 µs each (and np.ravel ~1 µs).
-    return bool(np.isfinite(np.concatenate([a.reshape(-1) for a in arrays])).all())
 
 
 class ManipulationController(LeafSystem):
@@ -217,12 +213,16 @@ class ManipulationController(LeafSystem):
         release_load = memory[_RELEASE_LOAD]
         yaw = memory[_YAW_ERROR]
 
+        # The small inputs as floats and the checks in floats: inside the loop each numpy call
+        # costs several µs, a float operation ~0.1 µs.
         x = self._hand_state.Eval(context)
-        contact_reading = self._in_contact.Eval(context)
-        p_TC = self._p_TC.Eval(context).reshape(N_FINGERS, 3)
-        breaking = self._breaking.Eval(context)
-        release = self._release.Eval(context)
-        if not _all_finite(x, contact_reading, p_TC, breaking, release):
+        contact_reading = self._in_contact.Eval(context).tolist()
+        p_TC_flat = self._p_TC.Eval(context)
+        p_TC = p_TC_flat.reshape(N_FINGERS, 3)
+        (breaking,) = self._breaking.Eval(context).tolist()
+        release = self._release.Eval(context).tolist()
+        if not all(map(math.isfinite, [*x.tolist(), *contact_reading, *p_TC_flat.tolist(),
+                                       breaking, *release])):
             # Without trustworthy encoders or tactile readings no new torque can be computed.
             return _Tick(
                 memory[_TAU_PREV].copy(),
@@ -234,9 +234,9 @@ class ManipulationController(LeafSystem):
                 release_load,
                 yaw,
             )
-        I_b = round(float(breaking[0]))
-        in_contact = contact_reading > 0.5
-        active = in_contact.copy()
+        I_b = round(breaking)
+        in_contact = [c > 0.5 for c in contact_reading]
+        active = list(in_contact)
         if 0 <= I_b < N_FINGERS:
             active[I_b] = False
 
@@ -254,18 +254,19 @@ class ManipulationController(LeafSystem):
         # checking the four inputs costs four conversions.
         e = pose_error(X_WO, X_WOd)
         e_dot = velocity_error(V_WO, V_WOd)
-        object_ok = _all_finite(e, e_dot, a_WOd)
+        e_floats = e.tolist()
+        object_ok = all(map(math.isfinite, e_floats + e_dot.tolist() + a_WOd.tolist()))
         p_WO = None
         if object_ok:
             p_WO = X_WO.translation()
-            yaw = yaw_error(e[3:], yaw)
+            yaw = yaw_error(e_floats[3:], yaw)
             e = saturate_error(e, self._gains, yaw)
             integral_new = integrate_error(integral, e, self._period, self._gains)
             F_des = impedance_wrench(
                 e, e_dot, integral_new, a_WOd, self._mass, self._gains, self._gravity
             )
             c = self._force_qp
-            k_r = round(float(release[0]))
+            k_r = round(release[0])
             f_max = None
             if 0 <= k_r < N_FINGERS and active[k_r]:
                 if not np.isfinite(release_load):
@@ -275,7 +276,7 @@ class ManipulationController(LeafSystem):
             else:
                 release_load = np.nan
             solution = self._qp.solve(
-                F_des, p_WC, n_W, p_WO, c.friction, active, f_min=c.min_normal_force,
+                F_des, p_WC, n_W, p_WO, c.friction, np.array(active), f_min=c.min_normal_force,
                 f_prev=f_prev, f_max=f_max,
             )
             f, fault = solution.f, not solution.success
@@ -283,9 +284,11 @@ class ManipulationController(LeafSystem):
             integral_new, F_des, f, fault = integral.copy(), F_des_prev.copy(), f_prev.copy(), True
 
         # Where a holding finger that lost its contact should push to close again.
-        last_normal_new = np.where(in_contact[:, None], n_W, last_normal)
+        last_normal_new = np.array([n if c else m for n, m, c in zip(
+            n_W.tolist(), last_normal.tolist(), in_contact)])
         J = hand.contact_jacobians(p_TC)
-        force = np.where(active[:, None], f, 0.0)  # f*_k of the fingers in the QP, else 0
+        # f*_k of the fingers in the QP, else 0
+        force = [row if a else (0.0, 0.0, 0.0) for row, a in zip(f.tolist(), active)]
         if object_ok and self._force_qp.contact_damping > 0.0:
             # Slip damping: a viscous force on each holding fingertip towards the velocity of
             # the object's point it touches (tracked twist), so a fingertip that slides on the
@@ -294,12 +297,13 @@ class ManipulationController(LeafSystem):
             r = p_WC - p_WO
             v_obj = V_WO[:3] + r @ _skew(-w)  # w × r, row by row
             v_tip = (J @ x[N_Q:].reshape(N_FINGERS, N_JOINTS, 1))[:, :, 0]
-            force = force + np.where(active[:, None], self._force_qp.contact_damping
-                                     * (v_obj - v_tip), 0.0)
+            force = (np.array(force) + np.where(np.array(active)[:, None],
+                                                self._force_qp.contact_damping
+                                                * (v_obj - v_tip), 0.0)).tolist()
         # τ = N(q) + J_kᵀ f_k per finger, in floats (inside the loop each numpy call on these
         # 3-vectors costs several µs).
         tau = hand.gravity_compensation().tolist()
-        for k, (J_k, (fx, fy, fz)) in enumerate(zip(J.tolist(), force.tolist())):
+        for k, (J_k, (fx, fy, fz)) in enumerate(zip(J.tolist(), force)):
             if k == I_b:
                 # The breaking finger: the planner's torque replaces this one.
                 tau[N_JOINTS * k : N_JOINTS * (k + 1)] = (0.0, 0.0, 0.0)
