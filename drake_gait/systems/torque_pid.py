@@ -13,6 +13,7 @@ LeafSystem: it runs at the control period, where a Python callback costs nothing
 """
 
 import contextlib
+import math
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
@@ -109,18 +110,19 @@ class TorqueCommandMux(LeafSystem):
         return self._timer.measure(context) if self._timer else contextlib.nullcontext()
 
     def _sample(self, context, discrete_state):
+        # In floats: inside the loop each numpy call costs several µs.
         with self._measure(context):
-            tau = np.array(self._manipulation.Eval(context))
-            breaking = self._breaking.Eval(context)[0]
+            tau = self._manipulation.Eval(context).tolist()
+            (breaking,) = self._breaking.Eval(context).tolist()
             # A non-finite I_b (no analyzer output yet) means all fingers hold.
-            I_b = round(float(breaking)) if np.isfinite(breaking) else -1
+            I_b = round(breaking) if math.isfinite(breaking) else -1
             if 0 <= I_b < N_FINGERS:
                 s = finger_slice(I_b)
-                tau[s] = self._planner.Eval(context)[s]
+                tau[s] = self._planner.Eval(context)[s].tolist()
             # Last line of defence: a non-finite command never reaches the motors; those
             # joints keep the previous command.
-            bad = ~np.isfinite(tau)
-            if bad.any():
-                tau[bad] = context.get_discrete_state(0).get_value()[bad]
+            if not all(map(math.isfinite, tau)):
+                previous = context.get_discrete_state(0).get_value().tolist()
+                tau = [t if math.isfinite(t) else p for t, p in zip(tau, previous)]
             discrete_state.get_mutable_vector(0).SetFromVector(tau)
         return EventStatus.Succeeded()
