@@ -97,8 +97,10 @@ def grasp_twist(J: np.ndarray, qdot: np.ndarray, p_WC: np.ndarray, p_WO, holding
         v.append([a * q0 + b * q1 + c * q2 for a, b, c in J[k]])
         p.append(p_WC[k])
     n = len(rows)
-    cx, cy, cz = (sum(x[i] for x in p) / n for i in range(3))
-    mx, my, mz = (sum(x[i] for x in v) / n for i in range(3))
+    # Each coordinate's sum over the contacts (zip: one pass, where a generator per coordinate
+    # costs a few µs more in the loop).
+    cx, cy, cz = [sum(c) / n for c in zip(*p)]
+    mx, my, mz = [sum(c) / n for c in zip(*v)]
     sxx = syy = szz = sxy = sxz = syz = bx = by = bz = 0.0
     for (px, py, pz), (vx, vy, vz) in zip(p, v):
         dx, dy, dz, ux, uy, uz = px - cx, py - cy, pz - cz, vx - mx, vy - my, vz - mz

@@ -100,7 +100,8 @@ class TwistEstimator(LeafSystem):
         x = self._hand_state.Eval(context)
         p_TC = self._p_TC.Eval(context)
         holding = [c > 0.5 for c in self._in_contact.Eval(context).tolist()]
-        I_b = round(self._breaking.Eval(context)[0])
+        (b,) = self._breaking.Eval(context).tolist()  # a float: np.float64's round is slow
+        I_b = round(b)
         if 0 <= I_b < N_FINGERS:
             holding[I_b] = False
         if sum(holding) < 3 or not all(map(math.isfinite, x.tolist() + p_TC.tolist())):
