@@ -232,7 +232,10 @@ class FingerGaitPlanner(LeafSystem):
         in_contact = self._in_contact.Eval(context)
         f_n = self._normal_force.Eval(context)
         p_TC = self._p_TC.Eval(context)
-        if not np.isfinite(np.concatenate((hand_state, in_contact, f_n, p_TC))).all():
+        # Checked in floats: an isfinite over a concatenation costs ~20 µs in the loop.
+        contact = in_contact.tolist()
+        if not all(map(math.isfinite, [*hand_state.tolist(), *contact, *f_n.tolist(),
+                                       *p_TC.tolist()])):
             return PlannerTick(
                 np.zeros(N_FINGERS * N_JOINTS), self._ramp(qdot_prev), np.nan, k, True
             )
@@ -243,7 +246,7 @@ class FingerGaitPlanner(LeafSystem):
         hand = self._hand
         hand.update(q)
         p_W, n_W = hand.contact_points(p_TC, in_contact)
-        touching = in_contact[k] > 0.5
+        touching = contact[k] > 0.5
         J = hand.contact_jacobians(p_TC)[k] if touching else hand.jacobian(k)
         p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call
         q_min, q_max = self._q_min[k], self._q_max[k]
