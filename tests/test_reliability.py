@@ -445,9 +445,8 @@ def test_nan_controller_inputs_are_survived_counted_and_timed(monkeypatch, tmp_p
     def nan_reading(self, context, value):
         reading(self, context, value)
         if 0.5 <= context.get_time() < 0.6:
-            r = value.get_value().copy()
-            r[:, 1:] = np.nan
-            value.set_value(r)
+            in_contact, f_n, p_TC = value.get_value()
+            value.set_value((in_contact, f_n, np.full_like(p_TC, np.nan)))
 
     def nan_pose(self, context, output):
         pose(self, context, output)

@@ -119,11 +119,13 @@ class TactileSensorArray(LeafSystem):
             "contact_results", AbstractValue.Make(ContactResults()))
         self._body_poses = self.DeclareAbstractInputPort(
             "body_poses", AbstractValue.Make([RigidTransform()]))
-        # One evaluation of the contact results serves all three outputs.
+        # One evaluation of the contact results serves all three outputs, each kept as its
+        # port's vector: the ports copy it out, with no slicing or comparison of their own.
         self._reading = self.DeclareCacheEntry(
             description="reading",
             value_producer=ValueProducer(
-                allocate=AbstractValue.Make(np.zeros((N_FINGERS, 4))).Clone,
+                allocate=AbstractValue.Make((np.zeros(N_FINGERS), np.zeros(N_FINGERS),
+                                             np.zeros(3 * N_FINGERS))).Clone,
                 calc=self._calc_reading,
             ),
             prerequisites_of_calc={self.all_input_ports_ticket()},
@@ -136,8 +138,8 @@ class TactileSensorArray(LeafSystem):
         with self._sensing:
             value.set_value(self._read(context))
 
-    def _read(self, context) -> np.ndarray:
-        """Rows [f_n, p_TC] per finger.
+    def _read(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """in_contact (4), f_n (4) and p_TC (12): the three outputs.
 
         The controller pulls this every tick, so it is written in plain floats: a numpy call or
         a RigidTransform operation on a 3-vector costs 0.5–5 µs, a float operation ~0.05 µs,
@@ -191,7 +193,8 @@ class TactileSensorArray(LeafSystem):
             if k_B is not None:
                 add(k_B, 1.0, F, p)
 
-        reading = np.zeros((N_FINGERS, 4))
+        forces = [0.0] * N_FINGERS
+        locations = [0.0] * (3 * N_FINGERS)
         poses = None
         for k, (fx, fy, fz, mx, my, mz, w) in enumerate(sums):
             if w <= 0.0:
@@ -218,19 +221,21 @@ class TactileSensorArray(LeafSystem):
                     + fz * (r20 * ux + r21 * uy + r22 * uz))
             if self._force_noise > 0:
                 f_n += self._rng.normal(0.0, self._force_noise)
-            reading[k] = (max(f_n, 0.0), FINGERTIP_RADIUS * ux, FINGERTIP_RADIUS * uy,
-                          FINGERTIP_RADIUS * uz)
-        return reading
+            forces[k] = max(f_n, 0.0)
+            locations[3 * k:3 * k + 3] = (FINGERTIP_RADIUS * ux, FINGERTIP_RADIUS * uy,
+                                          FINGERTIP_RADIUS * uz)
+        in_contact = [1.0 if f > CONTACT_THRESHOLD else 0.0 for f in forces]
+        return np.array(in_contact), np.array(forces), np.array(locations)
 
     def _eval(self, context):
         return self._reading.Eval(context)
 
     def _calc_in_contact(self, context, output):
-        output.SetFromVector((self._eval(context)[:, 0] > CONTACT_THRESHOLD).astype(float))
+        output.SetFromVector(self._eval(context)[0])
 
     def _calc_normal_force(self, context, output):
-        output.SetFromVector(self._eval(context)[:, 0])
+        output.SetFromVector(self._eval(context)[1])
 
     def _calc_p_TC(self, context, output):
-        output.SetFromVector(self._eval(context)[:, 1:].ravel())
+        output.SetFromVector(self._eval(context)[2])
 
