@@ -63,8 +63,9 @@ _IDLE = _idle_tick()
 """The tick of every control period in which all four fingers hold (read-only, shared)."""
 for _array in (_IDLE.tau, _IDLE.qdot_des):
     _array.flags.writeable = False
-_IDLE_MEMORY = np.array([0.0, 0.0, 0.0, -1.0])
-"""The memory group after an idle tick (no finger, q̇_prev zero)."""
+_IDLE_MEMORY = [0.0, 0.0, 0.0, -1.0]
+"""The memory group after an idle tick (no finger, q̇_prev zero), as floats: compared with a
+tolist every idle tick, where np.array_equal costs several µs more in the loop."""
 
 
 class FingerGaitPlanner(LeafSystem):
@@ -378,7 +379,7 @@ class FingerGaitPlanner(LeafSystem):
     def _update(self, context, discrete_state):
         with self._measure(context):
             tick = self._tick.Eval(context)
-            if tick is _IDLE and np.array_equal(self._state(context), _IDLE_MEMORY):
+            if tick is _IDLE and self._state(context).tolist() == _IDLE_MEMORY:
                 return  # all four hold, as at the last tick: the memory stays as it is
             x = np.empty(_STATE_SIZE)
             x[_QDOT] = tick.qdot_des
