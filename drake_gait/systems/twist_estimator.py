@@ -135,21 +135,24 @@ class TwistEstimator(LeafSystem):
             x[_STAMP] = frame[7]
             x[_FILLED] = 1.0
             x[_RING:] = np.tile(frame[:7], n)
-        head = int(x[_HEAD])
-        if frame[7] > x[_STAMP] + 1e-9 and np.isfinite(frame).all():
+        # The header and the frame read once as floats: in the loop each numpy scalar read or
+        # comparison costs ~1 µs.
+        *pose, stamp, _, head = x[:_RING].tolist()
+        head = int(head)
+        frame = frame.tolist()
+        if frame[7] > stamp + 1e-9 and all(map(math.isfinite, frame)):
             # [the estimate for now; the ring from the newest]: entry j is of j periods ago.
             ring = x[_RING:].reshape(n, 7)
             order = [(head - j) % n for j in range(n)]
-            poses = np.vstack([x[_POSE], ring[order]])
+            poses = np.vstack([pose, ring[order]])
             age = round((context.get_time() - frame[7]) / self._period)
             j = min(max(age, 0), n)
-            r_p, r_theta = frame_residual(frame.tolist(), poses[j, :3], poses[j, 3:])
+            r_p, r_theta = frame_residual(frame, poses[j, :3], poses[j, 3:])
             a = self._alpha
             poses = corrected(poses, [a * r for r in r_p], [a * r for r in r_theta])
-            x[_POSE] = poses[0]
+            pose = poses[0].tolist()
             ring[order] = poses[1:]
             x[_STAMP] = frame[7]
-        pose = x[_POSE].tolist()
         head = (head + 1) % n
         x[_RING + 7 * head:_RING + 7 * head + 7] = pose
         x[_HEAD] = head
