@@ -210,8 +210,8 @@ class ManipulationController(LeafSystem):
         f_prev = memory[_F_PREV].reshape(N_FINGERS, 3)
         last_normal = memory[_LAST_NORMAL].reshape(N_FINGERS, 3)
         F_des_prev = memory[_F_DES_PREV]
-        release_load = memory[_RELEASE_LOAD]
-        yaw = memory[_YAW_ERROR]
+        # Floats, not np.float64: round() of the latter (yaw_error) costs several µs.
+        release_load, yaw = memory[_RELEASE_LOAD:_YAW_ERROR + 1].tolist()
 
         # The small inputs as floats and the checks in floats: inside the loop each numpy call
         # costs several µs, a float operation ~0.1 µs.
@@ -269,7 +269,7 @@ class ManipulationController(LeafSystem):
             k_r = round(release[0])
             f_max = None
             if 0 <= k_r < N_FINGERS and active[k_r]:
-                if not np.isfinite(release_load):
+                if not math.isfinite(release_load):
                     release_load = max(float(n_W[k_r] @ f_prev[k_r]), 0.0)
                 f_max = np.full(N_FINGERS, np.inf)
                 f_max[k_r] = release[1] * release_load
