@@ -145,16 +145,20 @@ def pose_error(X_WO: RigidTransform, X_WOd: RigidTransform) -> np.ndarray:
     """
     R_err = X_WO.rotation().multiply(X_WOd.rotation().inverse())
     angle_axis = R_err.ToAngleAxis()
-    rotation_vector = angle_axis.angle() * angle_axis.axis()
-    p_error = X_WO.translation() - X_WOd.translation()
-    return np.concatenate([p_error, rotation_vector])
+    # In floats (the products and differences numpy's would be): one numpy call, not four.
+    angle = angle_axis.angle()
+    ax, ay, az = angle_axis.axis().tolist()
+    (px, py, pz), (dx, dy, dz) = X_WO.translation().tolist(), X_WOd.translation().tolist()
+    return np.array([px - dx, py - dy, pz - dz, angle * ax, angle * ay, angle * az])
 
 
-def velocity_error(V_WO: SpatialVelocity, V_WOd: SpatialVelocity) -> np.ndarray:
+def velocity_error(V_WO, V_WOd: SpatialVelocity) -> np.ndarray:
     """The velocity error ``ė = ẋ_o - ẋ_des`` of eq. (11), (6,) in W, in the paper's order
-    ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``)."""
+    ``[v_WO - v_WOd, w_WO - w_WOd]`` (translational first, unlike ``SpatialVelocity``), from
+    the tracked twist ``V_WO`` = [v_WO; w_WO] (6, the TwistEstimator's order) and the desired
+    one."""
+    vx, vy, vz, wx, wy, wz = np.asarray(V_WO, dtype=float).tolist()
     # SpatialVelocity's coefficients are [w; v]: the paper's order puts v first.
-    wx, wy, wz, vx, vy, vz = V_WO.get_coeffs().tolist()
     dx, dy, dz, ux, uy, uz = V_WOd.get_coeffs().tolist()
     return np.array([vx - ux, vy - uy, vz - uz, wx - dx, wy - dy, wz - dz])
 

@@ -63,8 +63,9 @@ _IDLE = _idle_tick()
 """The tick of every control period in which all four fingers hold (read-only, shared)."""
 for _array in (_IDLE.tau, _IDLE.qdot_des):
     _array.flags.writeable = False
-_IDLE_MEMORY = np.array([0.0, 0.0, 0.0, -1.0])
-"""The memory group after an idle tick (no finger, q̇_prev zero)."""
+_IDLE_MEMORY = [0.0, 0.0, 0.0, -1.0]
+"""The memory group after an idle tick (no finger, q̇_prev zero), as floats: compared with a
+tolist every idle tick, where np.array_equal costs several µs more in the loop."""
 
 
 class FingerGaitPlanner(LeafSystem):
@@ -232,7 +233,10 @@ class FingerGaitPlanner(LeafSystem):
         in_contact = self._in_contact.Eval(context)
         f_n = self._normal_force.Eval(context)
         p_TC = self._p_TC.Eval(context)
-        if not np.isfinite(np.concatenate((hand_state, in_contact, f_n, p_TC))).all():
+        # Checked in floats: an isfinite over a concatenation costs ~20 µs in the loop.
+        contact = in_contact.tolist()
+        if not all(map(math.isfinite, [*hand_state.tolist(), *contact, *f_n.tolist(),
+                                       *p_TC.tolist()])):
             return PlannerTick(
                 np.zeros(N_FINGERS * N_JOINTS), self._ramp(qdot_prev), np.nan, k, True
             )
@@ -243,7 +247,7 @@ class FingerGaitPlanner(LeafSystem):
         hand = self._hand
         hand.update(q)
         p_W, n_W = hand.contact_points(p_TC, in_contact)
-        touching = in_contact[k] > 0.5
+        touching = contact[k] > 0.5
         J = hand.contact_jacobians(p_TC)[k] if touching else hand.jacobian(k)
         p_static = p_W[self._others[k]]  # np.delete costs ~5 µs a call
         q_min, q_max = self._q_min[k], self._q_max[k]
@@ -375,7 +379,7 @@ class FingerGaitPlanner(LeafSystem):
     def _update(self, context, discrete_state):
         with self._measure(context):
             tick = self._tick.Eval(context)
-            if tick is _IDLE and np.array_equal(self._state(context), _IDLE_MEMORY):
+            if tick is _IDLE and self._state(context).tolist() == _IDLE_MEMORY:
                 return  # all four hold, as at the last tick: the memory stays as it is
             x = np.empty(_STATE_SIZE)
             x[_QDOT] = tick.qdot_des
