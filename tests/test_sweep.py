@@ -109,7 +109,7 @@ def test_a_built_in_spec_is_named_by_its_name(tmp_path, capsys):
     assert main(["sweep", "headlines", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err == ("drake-gait: headlines: no such sweep spec file, nor a built-in sweep spec "
-                   "(one of cylinder_noise, headline, smoke)\n")
+                   "(one of cylinder_noise, headline, smoke, speed_curve)\n")
     assert not out.exists()
 
 
