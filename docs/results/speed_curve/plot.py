@@ -1,0 +1,46 @@
+"""The speed curve (docs/results/README.md): the paper's cylinder under the headline campaign's
+tracker noise, commanded to turn at 0.1-0.8 rad/s, three noise seeds each, 66 s. Reruns:
+``drake-gait sweep speed_curve --out out/speed_curve``, then ``python
+docs/results/speed_curve/plot.py out/speed_curve/results.csv`` (it copies the rows here and
+writes speed.png here)."""
+
+import csv
+import shutil
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+HERE = Path(__file__).parent
+
+
+def main(results: Path) -> None:
+    if results.resolve() != (HERE / "results.csv").resolve():
+        shutil.copyfile(results, HERE / "results.csv")
+    with open(HERE / "results.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    rates = sorted({float(r["task.yaw_rate"]) for r in rows})
+    by_rate = {w: [r for r in rows if float(r["task.yaw_rate"]) == w] for w in rates}
+    fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(9, 3.2))
+    ax_s.plot(rates, [sum(r["success"] == "True" for r in by_rate[w]) / len(by_rate[w])
+                      for w in rates], "o-")
+    ax_s.set(xlabel="commanded yaw rate (rad/s)", ylabel="success (held, a turn, ≤ 10 mm)",
+             ylim=(-0.05, 1.05))
+    for w in rates:  # each trial: how much of the commanded turn it made
+        made = [float(r["rotation_rad"]) / (66.0 * w) for r in by_rate[w]]
+        ax_r.plot([w] * len(made), made, "o", color="tab:blue", alpha=0.6)
+    ax_r.axhline(1.0, color="gray", ls="--", lw=0.8)
+    ax_r.set(xlabel="commanded yaw rate (rad/s)", ylabel="rotation made / commanded",
+             ylim=(0, 1.1))
+    for ax in (ax_s, ax_r):
+        ax.grid(alpha=0.3)
+    fig.suptitle("Speed curve: the paper's cylinder, tracker noise 1 mm / 0.01 rad, 3 seeds")
+    fig.tight_layout()
+    fig.savefig(HERE / "speed.png", dpi=110)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]))
