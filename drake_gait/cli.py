@@ -226,7 +226,8 @@ def _summarise(args, m: dict) -> None:
         files.append("recording.html")
     from drake_gait.run import FIGURES
 
-    files += [*FIGURES, "scenario.yaml"]
+    files += [*FIGURES, *(["motion.png"] if (args.out / "motion.png").exists() else []),
+              "scenario.yaml"]
     print(f"outputs in {args.out}/: {' '.join(files)}")
 
 

@@ -46,8 +46,8 @@ EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 CHUNK = 0.1
 """Simulated seconds between progress updates and drop checks."""
 FIGURES = ("pose_error.png", "quality.png", "contact.png", "grasp.png")
-OUTPUTS = ("metrics.json", "log.npz", "recording.html", *FIGURES, "error.log", "scenario.yaml",
-           "disturbance.png", "report.md")
+OUTPUTS = ("metrics.json", "log.npz", "recording.html", *FIGURES, "motion.png", "error.log",
+           "scenario.yaml", "disturbance.png", "report.md")
 """Every file a run may write into its output directory."""
 FAULT_EPISODE_GAP = 0.01
 """Counter increases closer together than this (s) are one fault episode in metrics.json."""

@@ -152,7 +152,8 @@ def test_missing_or_unreadable_file_exits_2(tmp_path, capsys):
     assert_one_line(capsys, cli(["run", tmp_path, "--out", tmp_path / "o"]), "cannot read")
     # A bare word is a built-in scenario's name (or a file), and the line lists the names.
     assert_one_line(capsys, cli(["run", "cylindre", "--out", tmp_path / "o"]),
-                    ("cylindre", "built-in scenario", "capsule, circle_tilt, cylinder, cylinder_large"))
+                    ("cylindre", "built-in scenario",
+                     "capsule, circle_tilt, cylinder, cylinder_large"))
     assert not (tmp_path / "o").exists()
 
 

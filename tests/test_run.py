@@ -296,6 +296,10 @@ def test_a_waypoint_path_is_followed_and_drawn(tmp_path):
     assert log["object_pose"][-1, 0] - log["object_pose"][0, 0] == pytest.approx(0.002, abs=5e-4)
     assert (out / "motion.png").stat().st_size > 10_000
     assert "goals_reached" not in metrics
+    # A rerun that draws no path figure removes the earlier one.
+    assert main(["run", "cylinder", "--out", str(out), "--no-recording", "--force", "--set",
+                 "task.duration=0.2"]) == 0
+    assert not (out / "motion.png").exists()
 
 
 def test_goals_are_reached_and_counted(tmp_path):
