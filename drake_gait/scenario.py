@@ -837,22 +837,25 @@ def _check_motion(task: TaskConfig) -> None:
         previous = w.time
     if not task.waypoints:
         return
-    path = waypoint_path(task)
+    path, path_dot, _ = waypoint_path(task)
     t = np.arange(0.0, path.end_time(), 0.01)
-    s, s_dot = (np.hstack([path.derivative(d).value(x) for x in t]) for d in (0, 1))
+    s, s_dot = path.vector_values(t), path_dot.vector_values(t)
     times = [0.0] + [w.time for w in task.waypoints]
+
+    def ending(k: int) -> int:
+        """The waypoint that ends the segment holding sample k."""
+        return max(min(int(np.searchsorted(times, t[k], side="right")), len(times) - 1) - 1, 0)
+
     for row, name in ((3, "roll"), (4, "pitch")):
         k = int(np.argmax(np.abs(s[row])))
         if abs(s[row, k]) > MAX_TILT:
-            i = min(int(np.searchsorted(times, t[k], side="right")), len(task.waypoints)) - 1
             raise ScenarioError(
-                f"task.waypoints[{max(i, 0)}].{name}: the path tilts {abs(s[row, k]):.3f} rad "
+                f"task.waypoints[{ending(k)}].{name}: the path tilts {abs(s[row, k]):.3f} rad "
                 f"near t = {t[k]:.2f} s, more than {MAX_TILT} rad")
     k = int(np.argmax(np.abs(s_dot[5])))
     if abs(s_dot[5, k]) > task.max_yaw_rate:
-        i = min(int(np.searchsorted(times, t[k], side="right")), len(task.waypoints)) - 1
         raise ScenarioError(
-            f"task.waypoints[{max(i, 0)}].yaw: the path turns at {abs(s_dot[5, k]):.3f} rad/s "
+            f"task.waypoints[{ending(k)}].yaw: the path turns at {abs(s_dot[5, k]):.3f} rad/s "
             f"near t = {t[k]:.2f} s, faster than task.max_yaw_rate ({task.max_yaw_rate})")
 
 

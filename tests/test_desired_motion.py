@@ -72,17 +72,17 @@ WAYPOINTS = TaskConfig(lift=0.011, lift_duration=1.0, waypoints=[
 
 
 def test_the_waypoint_path_passes_through_each_waypoint_from_rest_to_rest():
-    path = waypoint_path(WAYPOINTS)
+    path, path_dot, path_ddot = waypoint_path(WAYPOINTS)
     for w in WAYPOINTS.waypoints:
         np.testing.assert_allclose(path.value(w.time).ravel(),
                                    [*w.position, w.roll, w.pitch, w.yaw], atol=1e-12)
     np.testing.assert_allclose(path.value(0.0).ravel(), 0.0, atol=1e-15)
     for t in (0.0, 9.0):
-        np.testing.assert_allclose(path.derivative(1).value(t).ravel(), 0.0, atol=1e-12)
+        np.testing.assert_allclose(path_dot.value(t).ravel(), 0.0, atol=1e-12)
     # Continuous velocity and acceleration through the interior waypoints.
     for t in (4.0, 6.0):
-        for d in (1, 2):
-            before, after = (path.derivative(d).value(t + h).ravel() for h in (-1e-9, 1e-9))
+        for derivative in (path_dot, path_ddot):
+            before, after = (derivative.value(t + h).ravel() for h in (-1e-9, 1e-9))
             np.testing.assert_allclose(before, after, atol=1e-6)
 
 

@@ -42,26 +42,35 @@ def lift_profile(t: float, lift: float, duration: float) -> tuple[float, float, 
     return z, zd, zdd
 
 
-def desired_object_motion(t: float, task: TaskConfig, X_WO0: RigidTransform):
-    """X_WOd, V_WOd and A_WOd at time t, starting from the object's initial pose X_WO0."""
+def _lifted_turn(t: float, task: TaskConfig, X_WO0: RigidTransform, yaw: float,
+                 yaw_rate: float, yaw_accel: float):
+    """X_WOd, V_WOd and A_WOd at time t of X_WO0 turned about world z by ``yaw`` (at that rate
+    and acceleration) and lifted."""
     z, zd, zdd = lift_profile(t, task.lift, task.lift_duration)
-    yaw = task.yaw_rate * t
     R_WOd = RotationMatrix.MakeZRotation(yaw) @ X_WO0.rotation()
     x0, y0, z0 = X_WO0.translation().tolist()
     X_WOd = RigidTransform(R_WOd, [x0, y0, z0 + z])
-    V_WOd = SpatialVelocity(w=[0.0, 0.0, task.yaw_rate], v=[0.0, 0.0, zd])
-    A_WOd = SpatialAcceleration(alpha=[0.0, 0.0, 0.0], a=[0.0, 0.0, zdd])
+    V_WOd = SpatialVelocity(w=[0.0, 0.0, yaw_rate], v=[0.0, 0.0, zd])
+    A_WOd = SpatialAcceleration(alpha=[0.0, 0.0, yaw_accel], a=[0.0, 0.0, zdd])
     return X_WOd, V_WOd, A_WOd
 
 
-def waypoint_path(task: TaskConfig) -> PiecewisePolynomial:
+def desired_object_motion(t: float, task: TaskConfig, X_WO0: RigidTransform):
+    """X_WOd, V_WOd and A_WOd at time t of the paper's constant turn, from the object's initial
+    pose X_WO0."""
+    return _lifted_turn(t, task, X_WO0, task.yaw_rate * t, task.yaw_rate, 0.0)
+
+
+def waypoint_path(task: TaskConfig) -> tuple[PiecewisePolynomial, ...]:
     """[x, y, z offset (m), roll, pitch, yaw (rad)] against time through the start (t = 0, all
     zero) and each of ``task.waypoints``: Drake's cubic spline with continuous first and second
-    derivatives through them, with zero velocity at both ends."""
+    derivatives through them, with zero velocity at both ends; with its first and second
+    derivatives (built once: ``derivative()`` makes a new trajectory at every call)."""
     times = [0.0] + [w.time for w in task.waypoints]
     knots = [[0.0] * 6] + [[*w.position, w.roll, w.pitch, w.yaw] for w in task.waypoints]
-    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+    path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
         times, np.array(knots).T, np.zeros(6), np.zeros(6))
+    return path, path.derivative(1), path.derivative(2)
 
 
 def rpy_rates_to_world(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray):
@@ -79,12 +88,14 @@ def rpy_rates_to_world(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarra
     return E @ rates, E @ np.asarray(rpy_ddot) + E_dot @ rates
 
 
-def path_motion(t: float, task: TaskConfig, X_WO0: RigidTransform, path: PiecewisePolynomial):
+def path_motion(t: float, task: TaskConfig, X_WO0: RigidTransform,
+                path: tuple[PiecewisePolynomial, ...]):
     """X_WOd, V_WOd and A_WOd at time t along a :func:`waypoint_path` from X_WO0, lifted."""
-    if t < path.end_time():
-        s, s_dot, s_ddot = (path.derivative(i).value(t).ravel() for i in range(3))
+    end = path[0].end_time()
+    if t < end:
+        s, s_dot, s_ddot = (p.value(t).ravel() for p in path)
     else:  # at rest at the last waypoint (the spline's own derivatives do not stop there)
-        s, s_dot, s_ddot = path.value(path.end_time()).ravel(), np.zeros(6), np.zeros(6)
+        s, s_dot, s_ddot = path[0].value(end).ravel(), np.zeros(6), np.zeros(6)
     z, zd, zdd = lift_profile(t, task.lift, task.lift_duration)
     rpy = s[3:]
     w, alpha = rpy_rates_to_world(rpy, s_dot[3:], s_ddot[3:])
@@ -109,13 +120,7 @@ def goal_motion(t: float, task: TaskConfig, X_WO0: RigidTransform, goal: float,
     turn = goal - start_yaw
     yaw, yaw_d, yaw_dd = lift_profile(t - start_time, turn, approach_time(turn,
                                                                          task.max_yaw_rate))
-    z, zd, zdd = lift_profile(t, task.lift, task.lift_duration)
-    R_WOd = RotationMatrix.MakeZRotation(start_yaw + yaw) @ X_WO0.rotation()
-    x0, y0, z0 = X_WO0.translation().tolist()
-    X_WOd = RigidTransform(R_WOd, [x0, y0, z0 + z])
-    V_WOd = SpatialVelocity(w=[0.0, 0.0, yaw_d], v=[0.0, 0.0, zd])
-    A_WOd = SpatialAcceleration(alpha=[0.0, 0.0, yaw_dd], a=[0.0, 0.0, zdd])
-    return X_WOd, V_WOd, A_WOd
+    return _lifted_turn(t, task, X_WO0, start_yaw + yaw, yaw_d, yaw_dd)
 
 
 def yaw_offset(R_WO: RotationMatrix, R_WOd: RotationMatrix) -> float:
