@@ -1,11 +1,14 @@
 """`drake-gait sweep`: the spec and its errors, deterministic sampling, and small sweeps of 2 s
-runs on a LocalCluster of 2 workers (results, resume, a failed trial), and the comparison of two
-sweeps. The sections follow drake_gait/sweep/'s modules; one file, since the results and the
-comparison are tested on the rows of the same small sweep (the ``smoke`` fixture)."""
+runs on a LocalCluster of 2 workers (results, resume, a failed trial) and on a scheduler and
+workers started with dask's command line, and the comparison of two sweeps. The sections follow
+drake_gait/sweep/'s modules; one file, since the results, the cluster and the comparison are
+tested on the rows of the same small sweep (the ``smoke`` fixture)."""
 
+import contextlib
 import csv
 import json
 import math
+import os
 import shutil
 import signal
 import subprocess
@@ -14,6 +17,7 @@ import time
 
 import pytest
 
+import drake_gait
 from drake_gait import SCENARIOS_DIR, SWEEPS_DIR
 from drake_gait.cli import main
 from drake_gait.scenario import load_scenario
@@ -403,6 +407,88 @@ def test_sigterm_stops_the_sweep_and_its_trials_and_keeps_it_resumable(tmp_path)
     left = [p for p in psutil.process_iter(["cmdline"])
             if str(out) in " ".join(p.info["cmdline"] or [])]
     assert left == []
+
+
+# --- a sweep on a dask cluster started by hand (--scheduler) --------------------------------
+
+
+WALL_TIME_COLUMNS = ("realtime_factor", "wall_time_s")
+"""results.csv's columns that measure the machine, not the trial."""
+
+
+@contextlib.contextmanager
+def _dask_cluster(tmp_path, workers: int):
+    """A ``dask scheduler`` on a free port of 127.0.0.1 and ``workers`` ``dask worker``
+    processes of one thread each, started with dask's own command line as a user would, and
+    stopped (their process groups killed if need be) however the block ends. Yields the
+    scheduler's address. The workers import this drake_gait (PYTHONPATH), whichever way the
+    tests found it."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(os.path.dirname(os.path.dirname(drake_gait.__file__))),
+         *filter(None, [os.environ.get("PYTHONPATH")])])}
+    dask = [sys.executable, "-m", "dask"]
+    file = tmp_path / "scheduler.json"
+    procs = []
+
+    def start(args, name):
+        with open(tmp_path / f"{name}.log", "wb") as log:
+            procs.append(subprocess.Popen(dask + args, stdout=log, stderr=subprocess.STDOUT,
+                                          stdin=subprocess.DEVNULL, cwd=tmp_path, env=env,
+                                          start_new_session=True))
+
+    try:
+        # --port 0: the scheduler takes a free port and writes it into its --scheduler-file.
+        start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address",
+               "127.0.0.1:0", "--scheduler-file", str(file)], "scheduler")
+        deadline = time.monotonic() + 60.0
+        while not file.exists():
+            assert procs[0].poll() is None and time.monotonic() < deadline, \
+                (tmp_path / "scheduler.log").read_text()
+            time.sleep(0.2)
+        address = json.loads(file.read_text())["address"]
+        for i in range(workers):
+            start(["worker", address, "--nthreads", "1", "--name", f"worker-{i}",
+                   "--dashboard-address", "127.0.0.1:0", "--death-timeout", "60",
+                   "--local-directory", str(tmp_path / f"worker-{i}")], f"worker-{i}")
+        from dask.distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(workers, timeout=120)
+        yield address
+    finally:
+        for proc in reversed(procs):  # the workers first, then the scheduler
+            proc.terminate()
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                pass
+            with contextlib.suppress(ProcessLookupError):  # a worker's nanny and its child
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def test_a_sweep_on_a_scheduler_and_workers_started_by_hand_equals_the_local_one(smoke,
+                                                                                 tmp_path):
+    """The smoke sweep on a ``dask scheduler`` and two ``dask worker`` processes gives the same
+    results.csv, row by row, as on the LocalCluster of the ``smoke`` fixture: a trial's outcome
+    depends on its overrides alone, not on which process or cluster ran it."""
+    out = tmp_path / "sweep"
+    with _dask_cluster(tmp_path, workers=2) as address:
+        assert address.startswith("tcp://127.0.0.1:")
+        sweep = subprocess.run(
+            [sys.executable, "-m", "drake_gait.cli", "sweep", str(SMOKE), "--out", str(out),
+             "--scheduler", address], capture_output=True, text=True, timeout=300)
+    assert sweep.returncode == smoke[1], sweep.stderr
+    assert f"3 trials to run on {address}" in sweep.stderr
+
+    def rows(path):
+        return sorted(({k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS}
+                       for r in _rows(path)), key=lambda r: r["trial"])
+
+    distributed = rows(out)
+    assert len(distributed) == 3 and distributed == rows(smoke[0])
+    assert all((out / r["run_dir"] / "metrics.json").exists() for r in distributed)
 
 
 # --- comparing two sweeps (sweep/compare.py) ------------------------------------------------
