@@ -6,9 +6,11 @@ tested on the rows of the same small sweep (the ``smoke`` fixture)."""
 
 import contextlib
 import csv
+import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -23,7 +25,7 @@ from drake_gait.cli import main
 from drake_gait.scenario import load_scenario
 from drake_gait.sweep import SweepError, load_spec, make_trials
 from drake_gait.sweep.compare import format_p, sign_test
-from drake_gait.sweep.results import columns, write_results
+from drake_gait.sweep.results import columns, format_report, summarise, throughput, write_results
 from drake_gait.sweep.running import classify, prepare_dir, run_trial
 
 SMOKE = SWEEPS_DIR / "smoke.yaml"
@@ -71,6 +73,7 @@ def _rows(out) -> list[dict]:
     ("success_position_error: 0", "success_position_error: must be > 0 (m), got 0"),
     ("success_position_error: 5 mm", "success_position_error: expected a finite number"),
     ("bins: 2.5", "bins: expected a whole number"),
+    ("sampling: sobol", "sampling: expected one of random, latin, got 'sobol'"),
     ("colour: red", "colour: unknown key; a sweep spec takes base, trials"),
 ])
 def test_bad_spec_names_its_field(tmp_path, body, message):
@@ -102,6 +105,11 @@ def test_bad_spec_exits_2_in_one_line_before_anything_is_written(tmp_path, capsy
     assert not out.exists()
     assert main(["sweep", str(spec)]) == 2  # no --out
     assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "0"]) == 2
+    capsys.readouterr()
+    assert main(["sweep", str(_spec(tmp_path, "sampling: sobol\n", name="s.yaml")), "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "s.yaml: sampling: expected one of random, latin" in err
     assert main(["sweep", "--report-only", str(tmp_path)]) == 2
     assert "no sweep.json" in capsys.readouterr().err
 
@@ -180,6 +188,53 @@ def test_sampling_is_deterministic_reproducible_and_in_range(tmp_path):
             assert max(values) - min(values) > 0.8 * (hi - lo), name  # they do spread
     assert len({t.values["seed"] for t in trials}) == len(trials)
     assert all(isinstance(t.values["seed"], int) for t in trials)
+
+
+def test_the_built_in_specs_sample_the_trials_they_always_have():
+    """Random sampling (the default) is what it was before ``sampling`` existed, bit for bit:
+    the campaigns measured so far are the same trials when rerun or resumed."""
+    smoke = [t.values for t in make_trials(load_spec(SMOKE))]
+    assert [(v["mass_error"], v["object.friction"], v["push.force"], v["push.start"],
+             v["seed"], v["push.direction"]) for v in smoke] == [
+        (-0.107535, 1.03726, 1.7475, 1.0917, 969031, 0.0533869),
+        (-0.0919967, 0.960177, 0.850637, 1.48454, 151482, 3.5506),
+        (-0.0822337, 1.07214, 1.4168, 1.14242, 228030, 3.16835)]
+    headline = [t.values for t in make_trials(load_spec(HEADLINE))]
+    assert headline[0] == {"mass_error": -0.237081, "object.friction": 0.715054,
+                           "push.force": 4.64629, "push.start": 7.69468, "push.duration": 5.0,
+                           "seed": 270037, "push.direction": 2.92307}
+    digest = hashlib.sha256(json.dumps(headline).encode()).hexdigest()
+    assert digest.startswith("63eb40f6f0ec3a01")  # all 100 trials' values
+
+
+def test_latin_sampling_puts_one_trial_in_each_of_n_equal_bins(tmp_path):
+    n = 20
+    body = ("sampling: latin\nparameters:\n  mass_error: {uniform: [-0.5, 0.5]}\n"
+            "  object.friction: {uniform: [0.6, 1.2]}\n  seed: {integers: [0, 999999]}\n"
+            "  task.yaw_rate: {choice: [0.1, 0.2, 0.3]}\n"
+            "  sensors.tactile_force_noise: {integers: [0, 4]}\n")
+    head = HEAD.replace("trials: 4", f"trials: {n}")
+    spec = load_spec(_spec(tmp_path, body, head))
+    trials = make_trials(spec)
+    assert [t.overrides for t in make_trials(load_spec(spec.path))] == \
+        [t.overrides for t in trials]  # seeded: the same spec, the same trials
+    for name in ("mass_error", "object.friction", "seed"):
+        lo, hi = spec.parameters[name].args
+        width = (hi - lo + (name == "seed")) / n  # integers: n bins over lo..hi inclusive
+        bins = sorted(int((t.values[name] - lo) // width) for t in trials)
+        assert bins == list(range(n)), name
+    rates = [t.values["task.yaw_rate"] for t in trials]
+    assert [rates.count(r) for r in (0.1, 0.2, 0.3)] == [7, 7, 6]
+    noise = [t.values["sensors.tactile_force_noise"] for t in trials]
+    assert [noise.count(k) for k in range(5)] == [4] * 5
+    # Each trial's values are its own draw within its stratum: another seed moves them all.
+    other = make_trials(load_spec(_spec(tmp_path, body, head.replace("seed: 1", "seed: 2"),
+                                        "other.yaml")))
+    assert all(a.values["mass_error"] != b.values["mass_error"] for a, b in zip(trials, other))
+    # Independent draws (the default) leave some of the same bins empty.
+    spec = load_spec(_spec(tmp_path, body.replace("sampling: latin\n", ""), head, "random.yaml"))
+    bins = {int((t.values["mass_error"] + 0.5) // (1 / n)) for t in make_trials(spec)}
+    assert len(bins) < n
 
 
 def test_mass_error_sets_the_true_mass_against_the_belief(tmp_path):
@@ -322,7 +377,15 @@ def test_smoke_sweep_writes_a_row_a_run_and_a_report_per_trial(smoke, capsys):
     assert "max position error after the lift <= 10.0 mm" in report
     assert "### mass_error" in report and "### push.force" in report and "trials/0000" in report
     assert (out / "heatmap.png").stat().st_size > 5_000
-    assert json.loads((out / "sweep.json").read_text())["trials"] == 3
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["trials"] == 3
+    [session] = meta["sessions"]
+    assert (session["trials"], session["workers"]) == (3, 2) and session["elapsed_s"] > 0
+    assert re.search(r"\*\*[0-9.]+ trials per hour\*\* over the campaign's elapsed time: 3 "
+                     r"trials in [0-9.]+ h, first trial submitted to last finished, on 2 workers",
+                     report)
+    assert re.search(r"[0-9.]+ trials per hour per worker from the trials' own wall times",
+                     report)
     # --report-only redraws the same report from results.csv.
     (out / "report.md").unlink()
     assert main(["sweep", "--report-only", str(out)]) == code
@@ -349,6 +412,9 @@ def test_rerun_resumes_only_the_unfinished_trials(smoke, tmp_path):
     for trial, stamp in stamps.items():  # not rerun
         assert (out / "trials" / trial / "metrics.json").stat().st_mtime_ns == stamp
     assert (out / "trials" / "0001" / "metrics.json").exists()
+    sessions = json.loads((out / "sweep.json").read_text())["sessions"]
+    assert [s["trials"] for s in sessions] == [3, 1]  # the resumed session is added
+    assert "4 trials in " in (out / "report.md").read_text()
 
 
 def test_a_sweep_of_another_spec_is_refused_unless_forced(smoke, tmp_path, capsys):
@@ -407,6 +473,23 @@ def test_sigterm_stops_the_sweep_and_its_trials_and_keeps_it_resumable(tmp_path)
     left = [p for p in psutil.process_iter(["cmdline"])
             if str(out) in " ".join(p.info["cmdline"] or [])]
     assert left == []
+
+
+def test_throughput_over_the_elapsed_time_and_over_the_trials_wall_times(tmp_path):
+    rows = [{"wall_time_s": w} for w in ("10.0", "20.0", "30.0", "")]  # "": a worker error
+    sessions = [{"trials": 2, "elapsed_s": 100.0, "workers": 2},
+                {"trials": 1, "elapsed_s": 50.0, "workers": 1}]
+    t = throughput(rows, sessions)
+    assert t["per_hour"] == pytest.approx(3600 * 3 / 150)  # 72 trials an hour
+    assert t["per_worker_hour"] == pytest.approx(3600 * 3 / 60) and t["mean_wall_s"] == 20.0
+    spec = load_spec(SMOKE)
+    report = format_report(spec, {**summarise(spec, []), "throughput": t})
+    assert ("**72.0 trials per hour** over the campaign's elapsed time: 3 trials in 0.04 h in "
+            "2 sessions, first trial submitted to last finished, on 1–2 workers") in report
+    assert "180.0 trials per hour per worker from the trials' own wall times" in report
+    assert "20.0 s a trial on average" in report
+    none = format_report(spec, summarise(spec, []))
+    assert "elapsed time: not recorded" in none and "per worker" not in none
 
 
 # --- a sweep on a dask cluster started by hand (--scheduler) --------------------------------
@@ -481,6 +564,7 @@ def test_a_sweep_on_a_scheduler_and_workers_started_by_hand_equals_the_local_one
              "--scheduler", address], capture_output=True, text=True, timeout=300)
     assert sweep.returncode == smoke[1], sweep.stderr
     assert f"3 trials to run on {address}" in sweep.stderr
+    assert "on 2 workers (dask worker threads" in (out / "report.md").read_text()
 
     def rows(path):
         return sorted(({k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS}

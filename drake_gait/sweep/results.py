@@ -4,6 +4,7 @@
 import csv
 import dataclasses as dc
 import io
+import json
 import os
 from pathlib import Path
 
@@ -123,9 +124,26 @@ def parameter_bins(d: Distribution, n: int) -> list[Bin]:
             for i, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
 
 
-def summarise(spec: SweepSpec, rows: list[dict]) -> dict:
+def throughput(rows: list[dict], sessions: list[dict]) -> dict:
+    """Trials per hour, two ways. ``per_hour``: over the campaign's elapsed time, the trials
+    its sessions (sweep.json's; each a run of the command) finished over their wall time from
+    the first trial submitted to the last finished, summed: what a campaign costs on its
+    ``workers``. ``per_worker_hour``: from the trials' own wall times (results.csv's, each
+    trial's process from start to exit), one worker's rate were it never idle: it leaves out
+    dask's overhead and the workers idle while the last trials finish."""
+    walls = [float(r["wall_time_s"]) for r in rows if r["wall_time_s"]]
+    trials = sum(s["trials"] for s in sessions)
+    elapsed = sum(s["elapsed_s"] for s in sessions)
+    return {"sessions": len(sessions), "trials": trials, "elapsed_s": elapsed,
+            "workers": sorted({s["workers"] for s in sessions}),
+            "per_hour": 3600 * trials / elapsed if elapsed > 0 else None,
+            "mean_wall_s": sum(walls) / len(walls) if walls else None,
+            "per_worker_hour": 3600 * len(walls) / sum(walls) if sum(walls) > 0 else None}
+
+
+def summarise(spec: SweepSpec, rows: list[dict], sessions: list[dict] = ()) -> dict:
     """The report's numbers: overall and per-bin success rates, the heatmap table, the worst
-    trials and the failed ones."""
+    trials and the failed ones, the throughput (over ``sessions``, sweep.json's)."""
     n = len(rows)
     successes = sum(r["success"] == "True" for r in rows)
     failed = [r for r in rows if r["status"] == "failed"]
@@ -160,7 +178,7 @@ def summarise(spec: SweepSpec, rows: list[dict]) -> dict:
             "failed": failed, "complete": n == spec.trials,
             "met": n == spec.trials and rate >= spec.target,
             "per_parameter": per_parameter, "heatmap": heat, "lowest_rotation": lowest,
-            "earliest_drops": drops}
+            "earliest_drops": drops, "throughput": throughput(rows, list(sessions))}
 
 
 def draw_heatmap(heat: dict, path: Path) -> None:
@@ -196,11 +214,13 @@ def draw_heatmap(heat: dict, path: Path) -> None:
 
 
 def format_report(spec: SweepSpec, s: dict) -> str:
-    """report.md: the verdict, success per parameter bin, the heatmap, the worst trials."""
+    """report.md: the verdict, success per parameter bin, the heatmap, the worst trials, the
+    throughput."""
     verdict = ("met" if s["met"] else "NOT met" if s["complete"] else
                f"not judged: only {s['recorded']} of {s['trials']} trials recorded")
     lines = [f"# Sweep: {spec.path.name}", "",
-             f"Base scenario `{spec.base.name}`; {spec.trials} trials (master seed {spec.seed}); "
+             f"Base scenario `{spec.base.name}`; {spec.trials} trials (master seed {spec.seed}"
+             f"{', Latin-hypercube sampling' if spec.sampling == 'latin' else ''}); "
              f"success = not dropped, rotation >= {spec.success_rotation:.3f} rad and max "
              f"position error after the lift <= {1e3 * spec.success_position_error:.1f} mm.", "",
              f"**Success rate {100 * s['rate']:.1f} %** ({s['successes']} of {s['recorded']} "
@@ -240,8 +260,29 @@ def format_report(spec: SweepSpec, s: dict) -> str:
         for r in s["failed"]:
             lines.append(f"| {r['trial']} | {r['reason']} | [{r['run_dir']}]({r['run_dir']}) |")
         lines.append("")
+    lines += _throughput_lines(s["throughput"])
     lines.append("Rows: `results.csv`, beside this report.")
     return "\n".join(lines) + "\n"
+
+
+def _throughput_lines(t: dict) -> list[str]:
+    lines = ["## Throughput", ""]
+    if t["per_hour"] is not None:
+        lo, hi = t["workers"][0], t["workers"][-1]
+        workers = f"{lo}" if lo == hi else f"{lo}–{hi}"
+        sessions = f" in {t['sessions']} sessions" if t["sessions"] > 1 else ""
+        lines.append(f"- **{t['per_hour']:.1f} trials per hour** over the campaign's elapsed "
+                     f"time: {t['trials']} trials in {t['elapsed_s'] / 3600:.2f} h{sessions}, "
+                     f"first trial submitted to last finished, on {workers} workers (dask "
+                     "worker threads: trials at once).")
+    else:
+        lines.append("- Trials per hour over the campaign's elapsed time: not recorded (no "
+                     "session in sweep.json).")
+    if t["per_worker_hour"] is not None:
+        lines.append(f"- {t['per_worker_hour']:.1f} trials per hour per worker from the "
+                     f"trials' own wall times (results.csv's wall_time_s, {t['mean_wall_s']:.1f} "
+                     "s a trial on average).")
+    return [*lines, ""]
 
 
 def _percent(k: int, n: int) -> str:
@@ -259,8 +300,13 @@ def _fixed(text: str, fmt: str = ".3g") -> str:
 
 
 def write_report(spec: SweepSpec, rows: list[dict], out: Path, stream) -> dict:
-    """Writes report.md (and heatmap.png) from ``rows`` and writes a short summary to ``stream``."""
-    s = summarise(spec, rows)
+    """Writes report.md (and heatmap.png) from ``rows`` and the sessions in sweep.json, and
+    writes a short summary to ``stream``."""
+    try:
+        sessions = json.loads((out / "sweep.json").read_text()).get("sessions", [])
+    except (OSError, ValueError):
+        sessions = []
+    s = summarise(spec, rows, sessions)
     heatmap = out / "heatmap.png"
     if s["heatmap"] is not None:
         draw_heatmap(s["heatmap"], heatmap)

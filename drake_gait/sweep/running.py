@@ -185,9 +185,9 @@ def prepare_dir(out: Path, spec: SweepSpec, trials: list[Trial], force: bool) ->
     """Makes ``out`` ready for the sweep and returns the rows already done there.
 
     A directory of this same sweep (same spec and base scenario, by their SHA-256 in
-    sweep.json) is resumed; one of another sweep is refused unless ``force``, which discards
-    its results, report and trial directories. A directory that holds anything else is only
-    written into with ``force``.
+    sweep.json) is resumed, its sessions kept (:func:`record_session`); one of another sweep is
+    refused unless ``force``, which discards its results, report and trial directories. A
+    directory that holds anything else is only written into with ``force``.
     """
     meta_path, results = out / "sweep.json", out / "results.csv"
     base_bytes = spec.base.read_bytes()
@@ -214,6 +214,8 @@ def prepare_dir(out: Path, spec: SweepSpec, trials: list[Trial], force: bool) ->
             for name in ("results.csv", "sweep.json", "report.md", "heatmap.png"):
                 (out / name).unlink(missing_ok=True)
             shutil.rmtree(out / "trials", ignore_errors=True)
+        else:
+            meta["sessions"] = old.get("sessions", [])
     elif out.is_dir() and any(out.iterdir()) and not force:
         raise SweepError(f"--out {out}: is not empty and holds no sweep; pass --force to "
                          "write into it")
@@ -221,7 +223,7 @@ def prepare_dir(out: Path, spec: SweepSpec, trials: list[Trial], force: bool) ->
         results.unlink()
     try:
         (out / "trials").mkdir(parents=True, exist_ok=True)
-        atomic_write(meta_path, lambda f: f.write((json.dumps(meta, indent=1) + "\n").encode()))
+        _write_meta(meta_path, meta)
     except OSError as e:
         raise SweepError(f"--out {out}: cannot write there ({e.strerror or e})") from None
     header = columns(spec)
@@ -229,6 +231,22 @@ def prepare_dir(out: Path, spec: SweepSpec, trials: list[Trial], force: bool) ->
     if extra or not results.exists():
         write_results(results, header, rows)  # a cut-off last line would garble the next row
     return rows
+
+
+def _write_meta(path: Path, meta: dict) -> None:
+    atomic_write(path, lambda f: f.write((json.dumps(meta, indent=1) + "\n").encode()))
+
+
+def record_session(out: Path, trials: int, elapsed_s: float, workers: int) -> None:
+    """Adds one session of the sweep (a run of the command that finished trials) to
+    sweep.json's ``sessions``: how many trials it finished, in how many wall seconds from its
+    first trial submitted to its last finished, on how many workers (dask worker threads: the
+    trials that run at once, the most seen). The report's throughput is drawn from them."""
+    path = out / "sweep.json"
+    meta = json.loads(path.read_text())
+    meta.setdefault("sessions", []).append(
+        {"trials": trials, "elapsed_s": round(elapsed_s, 1), "workers": workers})
+    _write_meta(path, meta)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -297,7 +315,8 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
     """Runs the trials not in ``done`` on dask (a LocalCluster of ``workers`` one-thread
     processes, or the scheduler at ``scheduler``) and appends each one's row to results.csv as
     it finishes; returns every row. A KeyboardInterrupt cancels what has not finished and
-    propagates, with the rows so far in results.csv."""
+    propagates, with the rows so far in results.csv. Either way the session is recorded in
+    sweep.json (:func:`record_session`) if it finished a trial."""
     from dask.distributed import Client, LocalCluster, as_completed
 
     header, path = columns(spec), out / "results.csv"
@@ -330,7 +349,7 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
         progress.write(f"  sweep: {len(todo)} trials to run on {where} "
                        f"({len(done)} already in {path})\n")
         bar.update()
-        futures = {}
+        futures, workers, start = {}, 0, time.perf_counter()
         for trial in todo:
             future = client.submit(run_trial, base, trial.overrides, str(root / trial.id),
                                    spec.timeout, pure=False)
@@ -346,6 +365,8 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
                 append_result(path, header, row)
                 rows.append(row)
                 bar.update(row)
+                # A scheduler's workers may come and go; count its threads as trials end.
+                workers = max(workers, sum(client.nthreads().values()))
         except KeyboardInterrupt:
             client.cancel(list(futures))
             with contextlib.suppress(Exception):
@@ -353,4 +374,7 @@ def run_sweep(spec: SweepSpec, trials: list[Trial], out: Path, done: list[dict],
             raise
         finally:
             bar.close()
+            if len(rows) > len(done):
+                record_session(out, len(rows) - len(done), time.perf_counter() - start,
+                               workers)
     return rows

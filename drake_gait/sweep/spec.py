@@ -6,6 +6,7 @@ Spec::
     trials: 100
     seed: 7                            # master seed
     timeout: 300                       # wall seconds per trial
+    sampling: random                   # or latin: stratified (see sample_values)
     overrides: {task.duration: 36.0}   # the same for every trial
     parameters:                        # name: distribution
       mass_error: {uniform: [-0.5, 0.5]}
@@ -23,6 +24,7 @@ Spec::
 
 import contextlib
 import dataclasses as dc
+import functools
 import itertools
 import math
 import os
@@ -44,11 +46,13 @@ from drake_gait.scenario import (
 
 KINDS = ("constant", "uniform", "integers", "choice", "grid")
 """The distributions a parameter may take: ``{kind: argument}``; a bare value is a constant."""
+SAMPLINGS = ("random", "latin")
+"""How the trials draw their uniform, integers and choice parameters (see sample_values)."""
 PUSH_FIELDS = ("force", "start", "duration", "direction")
 DERIVED = ("mass_error", "size_scale", *(f"push.{f}" for f in PUSH_FIELDS))
 """Parameters that are not a scenario field themselves but set one or more of them."""
-SPEC_KEYS = ("base", "trials", "seed", "timeout", "overrides", "parameters", "success_rotation",
-             "success_position_error", "target", "bins", "heatmap")
+SPEC_KEYS = ("base", "trials", "seed", "timeout", "sampling", "overrides", "parameters",
+             "success_rotation", "success_position_error", "target", "bins", "heatmap")
 DEFAULT_HEATMAP = ("mass_error", "push.force")
 
 
@@ -87,6 +91,8 @@ class SweepSpec:
     trials: int
     seed: int
     timeout: float
+    sampling: str
+    """One of SAMPLINGS."""
     overrides: dict
     """Fixed overrides, key.path → value (a mapping value sets each of its keys)."""
     parameters: dict
@@ -163,6 +169,9 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     timeout = _number(tree["timeout"], "timeout", fail)
     if not timeout > 0:
         fail("timeout", f"must be > 0 (wall seconds per trial), got {timeout:g}")
+    sampling = tree.get("sampling", "random")
+    if sampling not in SAMPLINGS:
+        fail("sampling", f"expected one of {', '.join(SAMPLINGS)}, got {_show(sampling)}")
     overrides = tree.get("overrides") or {}
     if not isinstance(overrides, dict):
         fail("overrides", f"expected a mapping of key.path: value, got {_show(overrides)}")
@@ -207,7 +216,7 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
             fail("heatmap", f"needs two different parameters, got {heatmap[0]!r} twice")
         heatmap = tuple(heatmap)
     spec = SweepSpec(path=path, base=base, trials=trials, seed=seed, timeout=timeout,
-                     overrides=dict(overrides), parameters=parameters,
+                     sampling=sampling, overrides=dict(overrides), parameters=parameters,
                      success_rotation=success_rotation,
                      success_position_error=success_position_error, target=target, bins=bins,
                      heatmap=heatmap, text=text)
@@ -336,6 +345,14 @@ def sample_values(spec: SweepSpec, index: int) -> dict:
     turn (trial i the point i mod its size), so any prefix of the trials covers the grid
     evenly. Numbers are rounded to 6 significant digits, so that the value in results.csv is
     exactly the one that ran.
+
+    ``sampling: latin`` stratifies the uniform, integers and choice parameters (a Latin
+    hypercube): each parameter's range is cut into as many equal strata as there are trials,
+    and a permutation of them, drawn from the parameter's own stream (:func:`_strata`), gives
+    each trial its stratum, where its own stream places it. So N trials put exactly one value
+    in each of N equal bins of every uniform parameter, and each choice is taken by N/k trials
+    (give or take one), where independent draws leave bins empty and others crowded; the
+    price is that a trial's values then depend on the number of trials.
     """
     values = {}
     grid = spec.grid()
@@ -349,6 +366,9 @@ def sample_values(spec: SweepSpec, index: int) -> dict:
             value = d.args[0]
         elif d.kind == "grid":
             value = point[grid.index(name)]
+        elif spec.sampling == "latin":
+            value = _stratified(d, int(_strata(spec.seed, name, spec.trials)[index]),
+                                spec.trials, rng)
         elif d.kind == "choice":
             value = d.args[int(rng.integers(len(d.args)))]
         elif d.kind == "integers":
@@ -357,6 +377,31 @@ def sample_values(spec: SweepSpec, index: int) -> dict:
             value = _round(rng.uniform(d.args[0], d.args[1]), 6)
         values[name] = value
     return values
+
+
+LATIN_WORD = zlib.crc32(b"latin")
+
+
+@functools.lru_cache(maxsize=64)
+def _strata(seed: int, name: str, n: int) -> np.ndarray:
+    """Latin sampling: the stratum (0..n-1) of each of n trials in the parameter ``name``, a
+    permutation drawn once per parameter (cached: every trial of a sweep asks for it). Its
+    stream's seed has one more word than the trials' own, and that last word is not 0 (a seed
+    padded with zeros is the same seed), so it is none of them."""
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode()), n, LATIN_WORD])
+    return rng.permutation(n)
+
+
+def _stratified(d: Distribution, stratum: int, n: int, rng: np.random.Generator):
+    """Latin sampling: the value of ``d`` at a uniform place within ``stratum`` of its range's
+    n equal strata (a choice's k values each take n/k consecutive strata)."""
+    if d.kind == "choice":
+        return d.args[stratum * len(d.args) // n]
+    u = (stratum + rng.random()) / n
+    lo, hi = d.args
+    if d.kind == "integers":
+        return lo + min(int(u * (hi - lo + 1)), hi - lo)
+    return _round(lo + u * (hi - lo), 6)
 
 
 def trial_overrides(spec: SweepSpec, base: Scenario, values: dict) -> list[str]:
