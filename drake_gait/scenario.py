@@ -10,6 +10,7 @@ may know (docs/design.md §2). Nothing on the controller side reads ``object``.
 
 import dataclasses as dc
 import math
+import os
 import re
 import types
 import typing
@@ -22,7 +23,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from drake_gait import SCENARIOS_DIR
 from drake_gait.hand import FINGERTIP_RADIUS
-from drake_gait.sim.shapes import SHAPES, Shape
+from drake_gait.sim.shapes import SHAPES, Shape, ShapeError
 
 HALF_WIDTH_RANGE = (0.025, 0.045)
 """The objects the hand is built for (docs/design.md §5): radius or half-width in metres..."""
@@ -44,7 +45,18 @@ class ObjectConfig:
     size: list[float] = dc.field(default_factory=lambda: [0.03, 0.10])
     """The shape's dimensions (m), in the order of its class's fields in
     :mod:`drake_gait.sim.shapes`: cylinder and capsule [radius, length] (a capsule's without its
-    caps), ellipsoid [a, b, c], sphere [radius], box [x, y, z]."""
+    caps), ellipsoid [a, b, c], sphere [radius], box [x, y, z], prism [circumradius, height];
+    a mesh takes none ([]): its size is its file's, times ``scale``."""
+    edge_radius: float = 0.0
+    """A box's: the radius (m) its edges and corners are rounded to; 0 is sharp."""
+    sides: int = 0
+    """A prism's: how many sides its regular section has (at least 3)."""
+    mesh: str = ""
+    """A mesh's: the path of its Wavefront OBJ file (a closed surface), relative to the
+    scenario file that names it (to the working directory in a ``--set``); the loaded
+    scenario holds it made absolute."""
+    scale: float = 1.0
+    """A mesh's: metres per unit of its file."""
     mass: float = 0.5
     com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
     """p_OBcm (m, in the object's frame O): where the centre of mass lies off the object's frame,
@@ -58,7 +70,8 @@ class ObjectConfig:
     def solid(self) -> Shape:
         """The object's shape with its size (:mod:`drake_gait.sim.shapes`): its geometry, inertia,
         extents and support function."""
-        return SHAPES[self.shape](*self.size)
+        kind = SHAPES[self.shape]
+        return kind(*self.size, **{name: getattr(self, name) for name in kind.option_names()})
 
 
 # A field's range is declared beside it (``checked``) and tested by :func:`validate`, which names
@@ -589,14 +602,14 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
     that does not parse, an unknown key, a value of the wrong type, an unknown preset, and
     every check of :func:`validate`.
     """
-    layers = []  # (tree, text, where): the file's and each override's, checked in that order
+    layers = []  # (tree, text, where, directory): the file's and each override's, in order
     if path is not None:
         path = builtin(path, SCENARIOS_DIR, "scenario")
         text = read_utf8(path)
         tree = parse_yaml(text, f"{path}", f"{path}")
         if tree is not None:  # (an empty document: nothing differs)
             _check_tree(tree, Scenario, "", str(path))
-        layers.append((tree, text, str(path)))
+        layers.append((tree, text, str(path), path.resolve().parent))
     for item in overrides:
         key, sep, value = item.partition("=")
         key = key.strip()
@@ -608,14 +621,19 @@ def load_scenario(path: str | Path | None = None, overrides: list[str] = ()) -> 
         for part in reversed(key.split(".")):
             tree = {part: tree}
         _check_tree(tree, Scenario, "", where)
-        layers.append((tree, yaml.safe_dump(tree), where))
+        layers.append((tree, yaml.safe_dump(tree), where, Path.cwd()))
     preset, preset_where = "", ""
-    for tree, _, where in layers:
+    for tree, _, where, _ in layers:
         if isinstance(tree, dict) and "preset" in tree:
             preset, preset_where = tree["preset"], where
     scenario = preset_scenario(preset, preset_where)
-    for tree, text, where in layers:
+    for tree, text, where, directory in layers:
         scenario = _load_layer(tree, text, scenario, where)
+        section = tree.get("object") if isinstance(tree, dict) else None
+        if isinstance(section, dict) and section.get("mesh"):
+            # Anchored where it was written, so that the scenario.yaml a run writes (and any
+            # directory it is run from) names the same file.
+            scenario.object.mesh = os.path.normpath(directory / scenario.object.mesh)
     validate(scenario)
     return scenario
 
@@ -766,26 +784,40 @@ def validate(s: Scenario) -> None:
     o = s.object
     if o.shape not in SHAPES:
         raise ScenarioError(f"object.shape: unknown shape {o.shape!r}; one of {sorted(SHAPES)}")
-    names = SHAPES[o.shape].size_names()
+    kind = SHAPES[o.shape]
+    names = kind.size_names()
     if len(o.size) != len(names):
         raise ScenarioError(
             f"object.size: a {o.shape} takes {len(names)} numbers [{', '.join(names)}], "
             f"got {len(o.size)}"
         )
-    if min(o.size) <= 0:
+    if o.size and min(o.size) <= 0:
         raise ScenarioError(f"object.size: every entry must be > 0, got {o.size}")
+    defaults = ObjectConfig()
+    for name in sorted({name for k in SHAPES.values() for name in k.option_names()}):
+        if name not in kind.option_names() and getattr(o, name) != getattr(defaults, name):
+            takes = [shape for shape, k in SHAPES.items() if name in k.option_names()]
+            raise ScenarioError(f"object.{name}: only a {' or '.join(takes)} takes it, "
+                                f"not a {o.shape}")
     solid = o.solid()
-    hx, hy, hz = solid.half_extents()
+    try:
+        solid.check()
+    except ShapeError as e:
+        raise ScenarioError(f"object.{e}") from None
+    lo_O, hi_O = solid.bounding_box()
+    hx, hy, hz = (hi_O - lo_O) / 2
+    field = f"object.{solid.size_field}"
+    what = "half-widths" if solid.size_field == "size" else "bounding box's half-widths"
     lo, hi = HALF_WIDTH_RANGE
     if not (lo - 1e-9 <= min(hx, hy) and max(hx, hy) <= hi + 1e-9):
         raise ScenarioError(
-            f"object.size: half-widths {hx:.4f}, {hy:.4f} m are outside the hand's range "
+            f"{field}: {what} {hx:.4f}, {hy:.4f} m are outside the hand's range "
             f"[{lo}, {hi}] m"
         )
     lo, hi = HEIGHT_RANGE
     if solid.height_checked and not (lo - 1e-9 <= 2 * hz <= hi + 1e-9):
         raise ScenarioError(
-            f"object.size: height {2 * hz:.4f} m is outside the hand's range [{lo}, {hi}] m"
+            f"{field}: height {2 * hz:.4f} m is outside the hand's range [{lo}, {hi}] m"
         )
     _positive("object.mass", o.mass)
     lo, hi = MASS_RANGE

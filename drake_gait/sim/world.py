@@ -2,10 +2,11 @@
 
 Only this module (with :mod:`drake_gait.sim.shapes`), the sensors and the metrics know the object's
 true shape, mass and friction.
-The object is a free body under gravity resting on a pedestal at t = 0, its centre at the grasp
-height z = 0 and its lowest point on the pedestal's top; the initial grasp is computed for
-whatever object the scenario names: each fingertip is placed on the object's surface straight in
-from its knuckle, and the joint angles come from inverse kinematics within the joint limits.
+The object is a free body under gravity resting on a pedestal at t = 0, its frame O (its
+centroid) at the grasp height z = 0 and its lowest point on the pedestal's top; the initial
+grasp is computed for whatever object the scenario names: each fingertip is placed on the
+object's surface straight in from its knuckle, and the joint angles come from inverse
+kinematics within the joint limits.
 """
 
 import dataclasses as dc
@@ -184,12 +185,13 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
     plant.RegisterVisualGeometry(body, RigidTransform(), shape, "object_visual",
                                  [0.85, 0.85, 0.8, 0.9])
     # A stripe across the object's top so its rotation reads in the recording.
-    hx, _, hz = solid.half_extents()
-    plant.RegisterVisualGeometry(body, RigidTransform([hx * 0.45, 0, hz]),
+    hx = solid.half_extents()[0]
+    top, bottom = solid.support(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]))
+    plant.RegisterVisualGeometry(body, RigidTransform([hx * 0.45, 0, top]),
                                  Box(hx * 0.9, 0.005, 0.002), "object_marker", [0.8, 0.1, 0.1, 1])
 
     w, d, h = PEDESTAL_SIZE
-    X_WP = RigidTransform([0, 0, -hz - h / 2])
+    X_WP = RigidTransform([0, 0, -bottom - h / 2])
     pedestal = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(0.5, 0.5), properties=pedestal)
     AddRigidHydroelasticProperties(pedestal)
