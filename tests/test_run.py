@@ -74,6 +74,8 @@ def test_refuses_to_overwrite_a_run(short_run, capsys):
     (["run", str(CYLINDER)], "--out"),
     (["fly"], "invalid choice"),
     (["run", str(CYLINDER), "--out", "x", "--preset", "bogus"], "--preset"),
+    (["run", str(CYLINDER), "--out", "x", "--set", "object={shape: mesh, size: [], "
+      "mesh: absent.obj}"], "object.mesh: no such file"),
 ])
 def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "drake_gait.cli", *args], cwd=tmp_path,

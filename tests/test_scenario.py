@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_dump_typed
 
 from drake_gait import PACKAGE_DIR, SCENARIOS_DIR, scenario
 from drake_gait.scenario import (
@@ -326,3 +327,93 @@ def test_the_issue_s_waypoint_example_loads():
         " position: [0.004, 0.0, 0.0]}, {time: 40.0, yaw: 0.0, roll: 0.08, pitch: 0.0}]"])
     assert [w.time for w in s.task.waypoints] == [10.0, 14.0, 30.0, 40.0]
     assert s.task.waypoints[2].position == [0.004, 0.0, 0.0]
+
+
+BOTTLE = PACKAGE_DIR / "objects" / "bottle.obj"
+MESH = ["object.shape=mesh", "object.size=[]"]
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["object.shape=box", "object.size=[0.06, 0.06, 0.1]", "object.edge_radius=-0.001"],
+     "object.edge_radius: must be >= 0"),
+    (["object.shape=box", "object.size=[0.06, 0.06, 0.1]", "object.edge_radius=0.03"],
+     r"object.edge_radius: must be less than half the box's shortest edge \(0.03 m\)"),
+    (["object.shape=prism", "object.size=[0.035, 0.1]"], "object.sides: a prism has at least 3"),
+    (["object.shape=prism", "object.size=[0.035, 0.1]", "object.sides=2"],
+     "object.sides: a prism has at least 3 sides, got 2"),
+    (["object.shape=prism", "object.size=[0.05, 0.1]", "object.sides=6"],
+     "object.size: half-widths 0.0433, 0.0500 m"),
+    (["object.edge_radius=0.005"], "object.edge_radius: only a box takes it, not a cylinder"),
+    (["object.sides=6"], "object.sides: only a prism takes it"),
+    (["object.mesh=x.obj"], "object.mesh: only a mesh takes it"),
+    (["object.shape=mesh"], r"object.size: a mesh takes 0 numbers \[\], got 2"),
+    ([*MESH], "object.mesh: a mesh shape needs the path of an OBJ file"),
+    ([*MESH, f"object.mesh={BOTTLE}", "object.scale=0"], "object.scale: must be > 0"),
+    ([*MESH, f"object.mesh={BOTTLE}", "object.scale=2"],
+     "object.mesh: bounding box's half-widths 0.0640, 0.0640 m are outside the hand's range"),
+    ([*MESH, f"object.mesh={BOTTLE}", "object.scale=1.2"],
+     "object.mesh: height 0.1440 m is outside the hand's range"),
+    ([*MESH, f"object.mesh={BOTTLE}", "object.com_offset=[0.025, 0, 0.05]"],
+     "object.com_offset: .* is outside the mesh"),  # beside the neck, in the bounding box
+])
+def test_a_bad_shape_option_is_refused_naming_its_field(overrides, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(None, overrides)
+
+
+def _mesh_file(tmp_path, text: str) -> list[str]:
+    path = tmp_path / "object.obj"
+    path.write_text(text)
+    return [*MESH, f"object.mesh={path}"]
+
+
+# A tetrahedron 10 cm on a side, its triangles counter-clockwise from outside.
+TETRAHEDRON = ("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n"
+               "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("not an obj file\n", "does not parse as an OBJ mesh"),
+    (TETRAHEDRON.rsplit("f", 1)[0], r"is not a closed surface \(3 edges without a matching"),
+    ("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n", "is not a closed surface"),
+    (TETRAHEDRON.replace("f 1 3 2", "f 1 2 3"), "is not a closed surface"),  # one face flipped
+    ("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n"  # all flipped: closed, but inside out
+     "f 1 2 3\nf 1 4 2\nf 2 4 3\nf 1 3 4\n", "triangles face inwards"),
+])
+def test_a_mesh_that_does_not_bound_a_solid_is_refused(tmp_path, text, message):
+    with pytest.raises(ScenarioError, match=f"^object.mesh: .*{message}"):
+        load_scenario(None, _mesh_file(tmp_path, text))
+
+
+def test_a_mesh_that_does_not_exist_is_refused(tmp_path):
+    with pytest.raises(ScenarioError, match="^object.mesh: no such file .*absent.obj"):
+        load_scenario(None, [*MESH, f"object.mesh={tmp_path / 'absent.obj'}"])
+
+
+def test_a_mesh_path_is_relative_to_the_file_that_names_it(tmp_path, monkeypatch):
+    (tmp_path / "objects").mkdir()
+    (tmp_path / "objects" / "bottle.obj").write_bytes(BOTTLE.read_bytes())
+    (tmp_path / "scenarios").mkdir()
+    path = tmp_path / "scenarios" / "s.yaml"
+    path.write_text("object: {shape: mesh, size: [], mesh: ../objects/bottle.obj}\n")
+    monkeypatch.chdir(tmp_path / "scenarios")  # ...wherever it is run from
+    s = load_scenario(path)
+    assert s.object.mesh == str(tmp_path / "objects" / "bottle.obj")
+    # The resolved scenario a run writes names the same file from anywhere...
+    resolved = tmp_path / "resolved.yaml"
+    resolved.write_text(yaml_dump_typed(s))
+    monkeypatch.chdir(tmp_path / "objects")
+    assert load_scenario(resolved).object.mesh == s.object.mesh
+    # ...and a --set one is relative to the working directory.
+    assert load_scenario(path, ["object.mesh=bottle.obj"]).object.mesh == str(
+        tmp_path / "objects" / "bottle.obj")
+
+
+@pytest.mark.parametrize("name, shape", [("box_rounded", "box"), ("box_sharp", "box"),
+                                         ("prism_hex", "prism"), ("bottle", "mesh"),
+                                         ("egg", "mesh")])
+def test_the_objects_with_edges_and_from_meshes_load(name, shape):
+    s = load_scenario(name)
+    assert s.object.shape == shape
+    if shape == "mesh":
+        assert Path(s.object.mesh).is_file() and Path(s.object.mesh).parent == BOTTLE.parent

@@ -20,6 +20,11 @@ OBJECTS = [
     ["object.shape=capsule", "object.size=[0.03, 0.06]"],
     ["object.shape=box", "object.size=[0.09, 0.06, 0.12]"],
     ["object.shape=ellipsoid", "object.size=[0.045, 0.025, 0.07]"],
+    ["object.shape=box", "object.size=[0.06, 0.06, 0.10]", "object.edge_radius=0.005"],
+    ["object.shape=prism", "object.size=[0.035, 0.10]", "object.sides=6"],  # two on corners
+    ["object.shape=prism", "object.size=[0.04, 0.09]", "object.sides=3"],
+    ["object.shape=mesh", "object.size=[]", f"object.mesh={PACKAGE_DIR / 'objects/bottle.obj'}"],
+    ["object.shape=mesh", "object.size=[]", f"object.mesh={PACKAGE_DIR / 'objects/egg.obj'}"],
 ]
 HYDROELASTIC_LAYER = 0.001  # m: the deepest the compliant fingertips may start inside
 
@@ -42,7 +47,8 @@ def test_object_is_a_free_body(cylinder_world):
     assert body.default_mass() == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("overrides", OBJECTS, ids=lambda o: " ".join(o) or "cylinder")
+@pytest.mark.parametrize("overrides", OBJECTS,
+                         ids=lambda o: " ".join(x.rsplit("/", 1)[-1] for x in o) or "cylinder")
 def test_initial_grasp_touches_every_object_and_it_rests_on_the_pedestal(overrides):
     world, plant_context = _built(overrides)
     plant = world.plant
@@ -201,3 +207,30 @@ def test_the_hand_is_solid_an_object_pushed_into_it_stops_there():
     z, touched = _pushed_up(["object.friction=0.1"])
     assert touched == {"palm"}
     assert 0.091 - 0.05 < z < 0.091 + 0.003 - 0.05  # its top at the palm, 3 mm in at most
+
+
+def test_an_object_with_edges_is_held_with_two_fingertips_on_its_corners(tmp_path):
+    # The hexagonal prism's corners face fingers 1 and 3 at the start: they hold on an edge
+    # while the object turns 0.4 rad (23°) under them, the others on faces.
+    from drake_gait.hand import HandModel
+    from drake_gait.run import run_scenario
+
+    scenario = load_scenario("prism_hex", ["task.duration=2.0"])
+    metrics, code = run_scenario(scenario, tmp_path, record=False, progress=None)
+    assert code == 0 and not metrics["dropped"]
+    assert metrics["max_position_error_m"] < 0.005
+    assert metrics["max_orientation_error_rad"] < 0.02
+    log = np.load(tmp_path / "log.npz")
+    assert np.all(log["normal_force"][-10:] > 0.5)
+    # Fingers 1 and 3 held on the corners at ±90° (within the 1 cm fingertip's contact
+    # patch) as the object turned.
+    from drake_gait.metrics import quat_to_rotation
+
+    hand = HandModel()
+    for i in (np.searchsorted(log["t"], 0.5), len(log["t"]) - 1):
+        hand.update(log["q"][i])
+        p_WC, _ = hand.surface_points(log["p_TC"][i].reshape(4, 3))
+        R_WO = quat_to_rotation(log["object_pose"][i:i + 1, 3:7])[0]
+        p_OC = (p_WC - log["object_pose"][i, :3]) @ R_WO
+        corners = np.array([[0.0, 0.035], [0.0, -0.035]])
+        assert np.all(np.linalg.norm(p_OC[[1, 3], :2] - corners, axis=1) < 0.003), p_OC

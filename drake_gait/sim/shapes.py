@@ -413,8 +413,9 @@ class Polytope(Shape):
             qv = np.cross(s, e1)
             bv = (qv @ u) * inv
             t = np.einsum("ij,ij->i", e2, qv) * inv
-        tol = 1e-9
-        hit = (np.abs(det) > 1e-18) & (bu >= -tol) & (bv >= -tol) & (bu + bv <= 1 + tol) & (t > 0)
+            tol = 1e-9  # a ray through an edge or a vertex crosses each triangle there
+            hit = ((np.abs(det) > 1e-18) & (bu >= -tol) & (bv >= -tol) & (bu + bv <= 1 + tol)
+                   & (t > 0))
         t_max = t[hit].max()
         normals = np.cross(e1, e2)[hit & (t >= t_max - 1e-9)]
         n = (normals / np.linalg.norm(normals, axis=1, keepdims=True)).sum(axis=0)
@@ -438,6 +439,15 @@ class Prism(Polytope):
 
     def surface(self):
         return _prism_surface(self.circumradius, self.height, self.sides)
+
+    def contains(self, p_OQ):
+        """Within the height and behind every side face: the faces' normals at the angles
+        2πk/N, the faces at the apothem R cos(π/N) from the axis."""
+        x, y, z = p_OQ
+        angle = 2 * np.pi * np.arange(self.sides) / self.sides
+        reach = np.max(x * np.cos(angle) + y * np.sin(angle))
+        return bool(abs(z) <= self.height / 2
+                    and reach <= self.circumradius * math.cos(math.pi / self.sides))
 
     def drake_shape(self):
         return _in_memory(geometry.Convex, *self.surface(), "prism")
@@ -503,13 +513,14 @@ def _read_mesh(path: str, scale: float) -> tuple[np.ndarray, np.ndarray, UnitIne
         raise ShapeError(f"mesh: {path} does not parse as an OBJ mesh ({reason})") from None
     V, F = merged(np.array(surface.vertices()),
                   np.array([[t.vertex(i) for i in range(3)] for t in surface.triangles()]))
-    if len(F) < 4 or (n_open := open_edges(F)):
-        raise ShapeError(f"mesh: {path} is not a closed surface ({n_open if len(F) >= 4 else 'no'}"
-                         " edges without a matching neighbour): it must bound a solid")
-    M = CalcSpatialInertia(_in_memory(geometry.Mesh, V, F, Path(path).name), 1.0)
-    if not M.get_mass() > 0:
-        raise ShapeError(f"mesh: {path}'s triangles face inwards (its volume is "
-                         f"{M.get_mass():.3g} m³): they must wind counter-clockwise from outside")
+    if not len(F) or (n_open := open_edges(F)):
+        raise ShapeError(f"mesh: {path} is not a closed surface ({n_open if len(F) else 'no'} "
+                         "edges without a matching neighbour): it must bound a solid")
+    try:
+        M = CalcSpatialInertia(_in_memory(geometry.Mesh, V, F, Path(path).name), 1.0)
+    except ValueError:  # Drake's refusal of a volume that is not positive
+        raise ShapeError(f"mesh: {path}'s triangles face inwards (its volume is negative): they "
+                         "must wind counter-clockwise seen from outside") from None
     V = V - M.get_com()
     for array in (V, F):
         array.flags.writeable = False
