@@ -64,6 +64,10 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
 }
 """What ``drake-gait eval`` runs and judges by default: every row passes today."""
 
+EDGED = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
+         _at_most("max_orientation_error_rad", 0.05))
+"""Two turns of an object with edges within 10 mm and 0.05 rad (issue 31's box and prism)."""
+
 TRACKED = (HELD, _at_most("max_position_error_m", 0.005),
            _at_most("max_orientation_error_rad", 0.03))
 """A commanded path followed closely (issue 30's reversal, circle and tilt)."""
@@ -80,6 +84,13 @@ ON_REQUEST: dict[str, tuple[Target, ...]] = {
              _at_most("max_orientation_error_rad", 0.05)),
     "circle_tilt": TRACKED,
     "goals": (HELD, _at_least("goals_reached", 20), ON_PATH),
+    # Objects with edges and from meshes (issue 31), the paper's "future work": a tactile
+    # normal that turns fast over an edge. Not all held yet (docs/design.md §5).
+    "box_rounded": EDGED,
+    "box_sharp": GENERAL,
+    "prism_hex": EDGED,
+    "bottle": GENERAL,
+    "egg": GENERAL,
 }
 TARGETS = {**ACCEPTANCE, **ON_REQUEST}
 
