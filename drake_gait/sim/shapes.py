@@ -1,7 +1,7 @@
 """The object shapes the simulator can build (docs/design.md §5), one class each, keyed by name in
 :data:`SHAPES`: adding a shape is adding a class here.
 
-A shape is a uniform solid whose frame O is its centroid (so that a zero ``object.com_offset`` is
+A shape is a uniform solid whose frame O is its centroid (so that a centre of mass offset of 0 is
 the uniform solid's centre of mass), its axis (if it has one) along z_O. The smooth shapes and the
 box are symmetric about O's three coordinate planes; a prism of odd N and a mesh are not, and
 their support function, extents and sections are computed from their vertices and triangles.
