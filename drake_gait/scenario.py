@@ -176,6 +176,16 @@ class QualityConfig:
     """δ_Q: a gait starts when Q drops below it (and all four fingertips hold). With w2 = 0.02
     the first gait starts at about 1.9 s on the paper's cylinder (the paper's "around 2
     seconds")."""
+    hand_threshold: float = checked(0.08, non_negative)
+    """Extension of §3's gait start: a gait also starts when the hand's manipulability Q_h (1)
+    drops below −hand_threshold, whatever Q; 0 is the paper's rule (Q < δ_Q alone). Q_o is an
+    area, larger for a larger object, and so is the Q at which δ_Q is crossed: the sphere of
+    radius 4.5 cm (Q_o 0.0072 against the paper's cylinder's 0.0028) held with all four
+    fingers until 4.9 s, its fingers stretched nearly straight (J3 ~0.1 rad) by then, and
+    lagged 0.92 rad behind its command. Q_h is the hand's alone: −0.08 is below every Q_h the
+    paper's cylinder and ellipsoid hold at with Q above δ_Q (−0.042 and −0.069, their first
+    gaits at 2.3 and 2.9 s), so their runs do not change (bit for bit), and it starts the large
+    objects' first gait at 1.7–1.9 s: the sphere then held within 0.089 rad — measured."""
     rate_stop: float = 1e-5
     """δ: a gait ends when the LP's optimal Q̇ stays below it for ``stop_window``."""
     rate_stop_fraction: float = checked(0.05, within(0, 1, open_high=True))
@@ -285,6 +295,21 @@ class GaitLpConfig:
     touching each other preceded 4 of 5 drops in eight noisy 36 s cylinder runs; with 0.01 and
     ``quality.max_normal_gap`` 3.4, 8 of the same 8 runs made a full turn undropped (0.005: 6,
     0.015: 6; neither extension: 2 — measured)."""
+    clearance_braking: float = checked(0.05, positive)
+    """The clearance rows' braking deceleration b (m/s²): a fingertip may close on another only
+    as fast as it could still stop at this deceleration before the clearance
+    (``FingerGaitPlanner._clearance``). Set when (8d) allowed 1.5 rad/s² (σ 0.003), it now sets
+    the pace of every relocation: the last ~0.6 s of a 1.4 s gait creep up to the neighbour,
+    and the paper's cylinder turns at most ~0.22 rad/s whatever the command
+    (docs/results/speed_curve). Faster braking lifts that cap but costs the paper's objects
+    their accuracy, so it stays (each a single run, 0.6 m/s² being what ``sigma_brake``'s
+    12 rad/s² gives at the distal link): at 0.4 rad/s for 33 s (``fast``) the cylinder turned
+    7.53 rad with 0.05, 8.70 with 0.2 and 10.57 with 0.6, its gaits 1.0 s instead of 1.4 (1.0
+    and more dropped it); at 0.2 rad/s with 0.6 the sphere and the large cylinder held 13.20
+    rad (12.58 and 10.75 with 0.05), and the headline campaign's first 12 trials all succeeded
+    either way; but the paper's cylinder had Q̇ > 0 on only 93 % of its gait samples (the
+    paper's Fig. 8 target is 95 %; 100 % with 0.05) and the ellipsoid slipped to 12.5 mm /
+    0.73 rad in one gait (3.0 mm / 0.015 rad) — measured."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the grasp plane, square to
     the tracked object's z axis (FingerGaitPlanner explains why); false is the paper's LP
@@ -530,6 +555,7 @@ controller:
     w2: 0.01
     rate_stop: 1.0e-5              # δ
     rate_stop_fraction: 0.0
+    hand_threshold: 0.0
     release_time: 0.0
     max_normal_gap: 0.0
     turn_lead_time: 0.0

@@ -391,3 +391,21 @@ def test_finger_clearance_keeps_the_fingertip_from_closing_on_the_others(hand, p
         assert _out(dut, context, "lp_failures") == 0
     assert closing[0.08] <= 1e-9
     assert closing[0.0] > 1e-4  # without the rows the relocation closes on a neighbour
+
+
+@pytest.mark.parametrize("braking", [0.05, 0.6])
+def test_the_clearance_rows_let_a_fingertip_close_only_as_fast_as_it_can_still_brake(
+        hand, p_TC, braking):
+    # Each row bounds the closing speed on fingertip j by sqrt(2 b (d - d_min)) (j at rest here),
+    # d_min = 2 fingertip radii + the clearance, 2.5 cm: the fingertips sit 3.3 and 4.7 cm away.
+    dut, _, _ = _make(hand, p_TC, lp_config=dict(finger_clearance=0.005,
+                                                 clearance_braking=braking))
+    hand.update(BENCH_POSTURE)
+    C, c = dut._clearance(0, np.zeros(12))
+    p_WT = hand.fingertip_frames()[0]
+    offset = p_WT[0] - p_WT[[1, 2, 3]]
+    d = np.linalg.norm(offset, axis=1)
+    assert (d > 0.025).all()
+    np.testing.assert_allclose(c, -np.sqrt(2.0 * braking * (d - 0.025)), rtol=1e-12)
+    np.testing.assert_allclose(C, (offset / d[:, None]) @ hand.jacobian_at_tips()[0],
+                               rtol=1e-12, atol=1e-15)

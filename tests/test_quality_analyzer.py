@@ -142,6 +142,20 @@ def test_starts_a_gait_when_quality_is_low_but_not_before_min_hold_time(hand, p_
     assert _out(dut, context, "breaking_finger") == chosen
 
 
+@pytest.mark.parametrize("margin, starts", [(1e-6, True), (-1e-6, False), (None, False)],
+                         ids=["Q_h_below", "Q_h_above", "paper_rule"])
+def test_a_hand_short_of_range_starts_a_gait_whatever_Q(hand, p_TC, margin, starts):
+    # Q stays above δ_Q (-1: Q_o > 0 and this posture's Q_h is -0.046), so only Q_h can start
+    # the gait: when it is below −hand_threshold.
+    Q_h = quality.hand_manipulability(BENCH_POSTURE, hand.q_min, hand.q_max)
+    hand_threshold = 0.0 if margin is None else -(Q_h + margin)  # 0: the paper's rule
+    dut, context, cfg = _make(hand, p_TC, threshold=-1.0, hand_threshold=hand_threshold)
+    for _ in range(round(2 * cfg.min_hold_time / PERIOD)):
+        _tick(dut, context, PERIOD)
+    assert _out(dut, context, "quality")[0] == pytest.approx(Q_h, rel=1e-12)
+    assert (_out(dut, context, "mode") != HOLD) == starts
+
+
 @pytest.mark.parametrize(
     "case",
     [

@@ -269,7 +269,7 @@ def test_the_paper_preset_is_section_6_2_with_every_extension_off():
     np.testing.assert_allclose(c.impedance.B, 5 * np.array([1, 1, 1, 0.02, 0.02, 0.005]))
     np.testing.assert_allclose(c.impedance.I, 50 * np.array([1, 1, 1, 0.02, 0.02, 0.005]))
     off = _paper_values_in_docstrings()
-    assert len(off) >= 11
+    assert len(off) >= 12
     for section, name, value in off:
         assert getattr(getattr(c, section), name) == value, f"{section}.{name}"
     # It is the controller's alone.

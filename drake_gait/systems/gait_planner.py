@@ -29,14 +29,6 @@ _QDOT = slice(0, 3)
 _FINGER = 3
 _STATE_SIZE = 4
 
-# The clearance rows of LP (8) (FingerGaitPlanner._clearance) let a fingertip approach another at
-# most as fast as it can still brake at this deceleration (m/s²) before the clearance. It was
-# set when (8d) limited the joints to 1.5 rad/s² (σ 0.003), ~0.1 m/s² at the fingertip: half of
-# it left the LP room; σ and σ_brake now allow more, and it was kept as measured.
-# (A barrier of 0.1 s time constant asked for more: the LP turned infeasible and the failed
-# ticks' ramp, at σ per tick, carried the fingertip into its neighbour — measured.)
-_CLEARANCE_BRAKING = 0.05
-
 
 class PlannerTick(NamedTuple):
     """One tick's result of the planner (the cached computation behind its outputs)."""
@@ -347,8 +339,8 @@ class FingerGaitPlanner(LeafSystem):
         neighbour, whose tactile sensor then reads a fingertip for the object). For each other
         fingertip j the centre distance d may shrink only as fast as a braking fingertip can
         still stop at d_min: ḋ = u · (J_k q̇ − v_j) >= −sqrt(2 b (d − d_min)), u the unit vector
-        from j to k, v_j fingertip j's measured velocity and b = _CLEARANCE_BRAKING. The bound
-        is capped at 0 (below).
+        from j to k, v_j fingertip j's measured velocity and b = ``lp_config.clearance_braking``.
+        The bound is capped at 0 (below).
         """
         hand = self._hand
         p_WT = hand.fingertip_frames()[0]
@@ -367,7 +359,7 @@ class FingerGaitPlanner(LeafSystem):
         C = u @ J_tips[k]
         # Capped at 0: inside d_min the rows forbid closing in further but never demand
         # backing away, which would override the gait's own direction along its path.
-        brake = np.sqrt(2.0 * _CLEARANCE_BRAKING * np.maximum(d - d_min, 0.0))
+        brake = np.sqrt(2.0 * self._bounds.clearance_braking * np.maximum(d - d_min, 0.0))
         c = np.minimum((u * v_j).sum(axis=1) - brake, 0.0)
         return C, c
 

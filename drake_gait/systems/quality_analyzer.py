@@ -60,7 +60,8 @@ class GraspQualityAnalyzer(LeafSystem):
     - HOLD → GAIT with the candidate when gaits are enabled (``gaits``, the scenario's
       ``controller.gaits``), all four fingertips are in contact with a normal force
       >= ``firm_contact_force``, the hand has held for at least ``config.min_hold_time``, and
-      Q < ``config.threshold`` (δ_Q). With ``config.release_time`` > 0 (an extension)
+      Q < ``config.threshold`` (δ_Q) — or Q_h < −``config.hand_threshold`` (an extension:
+      a larger object's Q crosses δ_Q later). With ``config.release_time`` > 0 (an extension)
       the hand goes through RELEASE first: for that long the candidate still holds, I_b stays
       −1, and ``release`` gives the candidate and the fraction of its load it may still carry,
       falling linearly from 1 to 0 (the ManipulationController caps its normal force so); then
@@ -210,7 +211,7 @@ class GraspQualityAnalyzer(LeafSystem):
                 # The time last: with Q above δ_Q (most ticks) no call for it.
                 if (
                     self._gaits
-                    and Q < cfg.threshold
+                    and (Q < cfg.threshold or 0.0 < cfg.hand_threshold < -Q_h)
                     and all(c > 0.5 and f >= firm for c, f in zip(in_contact, f_n))
                 ):
                     t = context.get_time()
