@@ -78,8 +78,7 @@ ON_REQUEST: dict[str, tuple[Target, ...]] = {
     # (docs/extensions.md). It fails them, so it runs only when named.
     "cylinder_paper": PAPER,
     # Commanded motions that the relocations cannot keep pace with yet (docs/design.md §5):
-    # a turn faster than the paper's falls behind, at the pace the clearance rows' braking
-    # sets (controller.gait_lp.clearance_braking). Named, they run and are judged.
+    # a turn faster than the paper's falls behind. Named, they run and are judged.
     "reversal": TRACKED,
     "fast": (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
              _at_most("max_orientation_error_rad", 0.05)),

@@ -299,17 +299,16 @@ class GaitLpConfig:
     """The clearance rows' braking deceleration b (m/s²): a fingertip may close on another only
     as fast as it could still stop at this deceleration before the clearance
     (``FingerGaitPlanner._clearance``). Set when (8d) allowed 1.5 rad/s² (σ 0.003), it now sets
-    the pace of every relocation: the last ~0.6 s of a 1.4 s gait creep up to the neighbour,
-    and the paper's cylinder turns at most ~0.22 rad/s whatever the command
-    (docs/results/speed_curve). Faster braking lifts that cap but costs the paper's objects
-    their accuracy, so it stays (each a single run, 0.6 m/s² being what ``sigma_brake``'s
-    12 rad/s² gives at the distal link): at 0.4 rad/s for 33 s (``fast``) the cylinder turned
-    7.53 rad with 0.05, 8.70 with 0.2 and 10.57 with 0.6, its gaits 1.0 s instead of 1.4 (1.0
-    and more dropped it); at 0.2 rad/s with 0.6 the sphere and the large cylinder held 13.20
-    rad (12.58 and 10.75 with 0.05), and the headline campaign's first 12 trials all succeeded
-    either way; but the paper's cylinder had Q̇ > 0 on only 93 % of its gait samples (the
-    paper's Fig. 8 target is 95 %; 100 % with 0.05) and the ellipsoid slipped to 12.5 mm /
-    0.73 rad in one gait (3.0 mm / 0.015 rad) — measured."""
+    the tail of every relocation: the last ~0.6 s of a 1.4 s gait creep up to the neighbour.
+    Faster braking is not a way past the ~0.22 rad/s the cylinder turns at most
+    (docs/results/speed_curve): with 0.6 (what ``sigma_brake``'s 12 rad/s² gives at the distal
+    link) the noise-free ``fast`` (0.4 rad/s) turned 10.57 rad of 13.2 against 7.53, its gaits
+    1.0 s instead of 1.4, and the sphere and the large cylinder held 13.20 rad at 0.2 rad/s;
+    but under the headline's tracker noise the speed curve's cylinder was dropped in 7 of its
+    12 trials at 0.3–0.8 rad/s (none with 0.05), the paper's cylinder kept Q̇ > 0 on only 93 %
+    of its gait samples (the fingertip stopped at the clearance, Q̇ = 0, until back in firm
+    contact; its eval target is 95 %) and the ellipsoid slipped to 12.5 mm / 0.73 rad. The
+    headline campaign's first 12 trials succeeded either way — measured."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the grasp plane, square to
     the tracked object's z axis (FingerGaitPlanner explains why); false is the paper's LP
