@@ -325,7 +325,8 @@ def goal_metrics(t: np.ndarray, pose: np.ndarray, goals: list[float], tolerance:
                  dwell: float) -> dict:
     """How the object met a sequence of yaw goals (rad, from its start), from the logged truth:
     goal k counts as reached when, after goal k-1 was, the object's yaw has stayed within
-    ``tolerance`` of it for ``dwell`` s. ``goal_times_s``: when each was reached;
+    ``tolerance`` of it for ``dwell`` s. ``goals_total``: how many were set;
+    ``goal_times_s``: when each was reached;
     ``goals_per_minute``: the goals reached per minute up to the last of them;
     ``median_goal_time_s``: the median time from one goal (or the start) to the next."""
     yaw = unwrapped_yaw(pose) - unwrapped_yaw(pose)[0] if len(t) else np.zeros(0)
@@ -339,6 +340,7 @@ def goal_metrics(t: np.ndarray, pose: np.ndarray, goals: list[float], tolerance:
         times.append(float(t[start]))
     gaps = np.diff([t[0] if len(t) else 0.0, *times])
     return {
+        "goals_total": len(goals),
         "goals_reached": len(times),
         "goal_times_s": times,
         "goals_per_minute": 60.0 * len(times) / (times[-1] - t[0]) if times else 0.0,

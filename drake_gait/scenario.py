@@ -79,6 +79,24 @@ class ObjectConfig:
 # (for a bound set by a sibling) and returns what is wrong, or None.
 
 
+def _half_extents(solid: Shape) -> np.ndarray:
+    """The half-widths of a shape's bounding box, which the hand's range is checked on."""
+    lo_O, hi_O = solid.bounding_box()
+    return (hi_O - lo_O) / 2
+
+
+def scale_range(o: ObjectConfig) -> tuple[float, float]:
+    """The factors (lo, hi) by which the object's size (a mesh's ``scale``) may be multiplied
+    and still be within the hand's range (HALF_WIDTH_RANGE; HEIGHT_RANGE when its shape checks
+    its height); lo > hi when no factor is. For a sweep to spread its objects over the range."""
+    solid = o.solid()
+    hx, hy, hz = _half_extents(solid)
+    lo, hi = HALF_WIDTH_RANGE[0] / min(hx, hy), HALF_WIDTH_RANGE[1] / max(hx, hy)
+    if solid.height_checked:
+        lo, hi = max(lo, HEIGHT_RANGE[0] / (2 * hz)), min(hi, HEIGHT_RANGE[1] / (2 * hz))
+    return float(lo), float(hi)
+
+
 def checked(default, *checks):
     """A dataclass field of ``default`` (a list is copied for every instance) that
     :func:`validate` tests with each of ``checks`` in turn."""
@@ -829,8 +847,7 @@ def validate(s: Scenario) -> None:
         solid.check()
     except ShapeError as e:
         raise ScenarioError(f"object.{e}") from None
-    lo_O, hi_O = solid.bounding_box()
-    hx, hy, hz = (hi_O - lo_O) / 2
+    hx, hy, hz = _half_extents(solid)
     field = f"object.{solid.size_field}"
     what = "half-widths" if solid.size_field == "size" else "bounding box's half-widths"
     lo, hi = HALF_WIDTH_RANGE

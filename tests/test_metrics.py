@@ -118,7 +118,7 @@ def test_goals_are_reached_in_turn_when_held_for_the_dwell():
     pose = np.zeros((len(t), 7))
     pose[:, 3], pose[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
     m = goal_metrics(t, pose, [1.0, -0.5, 2.0], tolerance=0.05, dwell=1.0)
-    assert m["goals_reached"] == 2
+    assert m["goals_reached"] == 2 and m["goals_total"] == 3
     # 1 rad: within 0.05 from 3.8 s, held 1 s at 4.8 s; -0.5 rad: from 13.8 s, at 14.8 s.
     np.testing.assert_allclose(m["goal_times_s"], [4.8, 14.8], atol=0.011)
     assert m["goals_per_minute"] == pytest.approx(60 * 2 / m["goal_times_s"][-1])

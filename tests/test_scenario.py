@@ -417,3 +417,26 @@ def test_the_objects_with_edges_and_from_meshes_load(name, shape):
     assert s.object.shape == shape
     if shape == "mesh":
         assert Path(s.object.mesh).is_file() and Path(s.object.mesh).parent == BOTTLE.parent
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    # The paper's cylinder, r 3 cm, 10 cm tall: its radius may shrink to 2.5 cm (x 0.833),
+    # its height to 8 cm (x 0.8); its radius may grow to 4.5 cm (x 1.5), its height to 14 cm
+    # (x 1.4).
+    ([], (0.025 / 0.03, 0.14 / 0.10)),
+    # A sphere's height is its width, which is what is checked: r 4.5 cm is already the largest.
+    (["object.shape=sphere", "object.size=[0.045]"], (0.025 / 0.045, 1.0)),
+    # A box's narrow side sets the low end, its wide side the high end.
+    (["object.shape=box", "object.size=[0.055, 0.065, 0.1]"],
+     (0.025 / 0.0275, min(0.045 / 0.0325, 1.4))),
+])
+def test_scale_range_is_the_factors_the_hand_s_range_takes(overrides, expected):
+    o = load_scenario(None, overrides).object
+    lo, hi = scenario.scale_range(o)
+    assert (lo, hi) == pytest.approx(expected)
+    for factor, ok in ((lo, True), (hi, True), (0.99 * lo, False), (1.01 * hi, False)):
+        try:
+            load_scenario(None, [*overrides, f"object.size={[factor * x for x in o.size]}"])
+            assert ok
+        except ScenarioError:
+            assert not ok

@@ -16,20 +16,25 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 import drake_gait
 from drake_gait import SCENARIOS_DIR, SWEEPS_DIR
 from drake_gait.cli import main
-from drake_gait.scenario import load_scenario
+from drake_gait.scenario import load_scenario, scale_range
 from drake_gait.sweep import SweepError, load_spec, make_trials
 from drake_gait.sweep.compare import format_p, sign_test
 from drake_gait.sweep.results import columns, format_report, summarise, throughput, write_results
 from drake_gait.sweep.running import classify, prepare_dir, run_trial
+from drake_gait.sweep.spec import GEOMETRY, GOAL_SETTLE, sample_values, trial_overrides
 
 SMOKE = SWEEPS_DIR / "smoke.yaml"
 HEADLINE = SWEEPS_DIR / "headline.yaml"
+GENERALITY = SWEEPS_DIR / "generality.yaml"
 CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 HEAD = f"base: {CYLINDER}\ntrials: 4\nseed: 1\ntimeout: 60\n"
 
@@ -74,6 +79,26 @@ def _rows(out) -> list[dict]:
     ("success_position_error: 5 mm", "success_position_error: expected a finite number"),
     ("bins: 2.5", "bins: expected a whole number"),
     ("sampling: sobol", "sampling: expected one of random, latin, got 'sobol'"),
+    ("success_orientation_error: 0", "success_orientation_error: must be > 0 (rad), got 0"),
+    ("parameters: {motion: {choice: [spin, spiral]}}",
+     "parameters.motion: expected one of spin, reversal, goals, got 'spiral'"),
+    ("parameters: {motion.rate: 0.3}", "parameters.motion.rate: is the rate of a motion"),
+    ("parameters: {motion: spin, motion.rate: {uniform: [0, 0.3]}}",
+     "parameters.motion.rate: must be > 0"),
+    ("parameters: {motion: reversal, motion.rate: 0.7}",
+     "faster than task.max_yaw_rate (0.6)"),
+    ("parameters: {motion: goals, task.goals: [1.0]}",
+     "parameters.task.goals: sets task.goals, which motion sets too"),
+    ("parameters: {size_fraction: {uniform: [0, 1.5]}}",
+     "parameters.size_fraction: must be in [0, 1]"),
+    ("parameters: {size_fraction: 0.5, size_scale: 1.0}",
+     "parameters.size_fraction: give size_scale or size_fraction, not both"),
+    ("parameters: {object_from: {choice: [sphere, cube]}}",
+     "parameters.object_from: at cube: cube: no such scenario file"),
+    ("parameters: {object_from: {choice: [sphere, 3]}}",
+     "parameters.object_from: expected a scenario's name or file, got 3"),
+    ("parameters: {com_offset: {uniform: [-0.001, 0.005]}}",
+     "parameters.com_offset: must be >= 0"),
     ("colour: red", "colour: unknown key; a sweep spec takes base, trials"),
 ])
 def test_bad_spec_names_its_field(tmp_path, body, message):
@@ -121,7 +146,7 @@ def test_a_built_in_spec_is_named_by_its_name(tmp_path, capsys):
     assert main(["sweep", "headlines", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err == ("drake-gait: headlines: no such sweep spec file, nor a built-in sweep spec "
-                   "(one of cylinder_noise, headline, smoke, speed_curve)\n")
+                   "(one of cylinder_noise, generality, headline, smoke, speed_curve)\n")
     assert not out.exists()
 
 
@@ -293,6 +318,106 @@ def test_grid_cycles_through_the_product_and_choice_sets_mappings(tmp_path):
             [trial.values["size_scale"] * x for x in chosen["size"]])
 
 
+def test_object_from_takes_a_scenario_s_geometry_and_keeps_the_physics(tmp_path):
+    spec = load_spec(_spec(tmp_path, "parameters:\n"
+                                     "  object_from: {grid: [sphere, box_rounded, bottle]}\n"
+                                     "  object.friction: 0.7\n",
+                           HEAD.replace("trials: 4", "trials: 3")))
+    for trial in make_trials(spec):
+        s = load_scenario(spec.base, trial.overrides)
+        source = load_scenario(trial.values["object_from"]).object
+        assert [getattr(s.object, f) for f in GEOMETRY] == [getattr(source, f) for f in GEOMETRY]
+        assert (s.object.mass, s.object.friction) == (0.5, 0.7)  # the base's, the spec's
+    assert Path(s.object.mesh).is_file()  # the bottle's, wherever the run starts
+
+
+def test_size_fraction_spans_each_shape_over_the_hand_s_range(tmp_path):
+    # At 0 every shape is as small as the hand takes it, at 1 as large: the factor that remains
+    # is 1 at that end of its own scale_range.
+    spec = load_spec(_spec(tmp_path, "parameters:\n"
+                                     "  object_from: {grid: [cylinder, sphere, egg]}\n"
+                                     "  size_fraction: {grid: [0.0, 1.0]}\n",
+                           HEAD.replace("trials: 4", "trials: 6")))
+    for trial in make_trials(spec):
+        lo, hi = scale_range(load_scenario(spec.base, trial.overrides).object)
+        end = lo if trial.values["size_fraction"] == 0.0 else hi
+        assert end == pytest.approx(1.0, abs=1e-6)
+
+
+def test_com_offset_is_horizontal_and_as_long_as_drawn(tmp_path):
+    spec = load_spec(_spec(tmp_path, "parameters: {com_offset: {uniform: [0.001, 0.004]}}"))
+    assert spec.parameters["com_offset.direction"].args == (0.0, 2 * math.pi)
+    for trial in make_trials(spec):
+        x, y, z = load_scenario(spec.base, trial.overrides).object.com_offset
+        assert math.hypot(x, y) == pytest.approx(trial.values["com_offset"], rel=1e-6)
+        assert z == 0.0
+        assert math.atan2(y, x) % (2 * math.pi) == pytest.approx(
+            trial.values["com_offset.direction"], abs=1e-5)
+
+
+def test_each_motion_is_the_task_of_its_kind_at_its_rate(tmp_path):
+    from drake_gait.systems.desired_motion import approach_time, waypoint_path
+    spec = load_spec(_spec(tmp_path, "overrides: {task.duration: 36.0}\nparameters:\n"
+                                     "  motion: {grid: [spin, reversal, goals]}\n"
+                                     "  motion.rate: {uniform: [0.1, 0.4]}\n",
+                           HEAD.replace("trials: 4", "trials: 9")))
+    trials = make_trials(spec)
+    goal_lists = []
+    for trial in trials:
+        task = load_scenario(spec.base, trial.overrides).task
+        rate, kind = trial.values["motion.rate"], trial.values["motion"]
+        assert bool(task.waypoints) == (kind == "reversal")
+        assert bool(task.goals) == (kind == "goals")
+        if kind == "spin":
+            assert task.yaw_rate == rate
+        elif kind == "reversal":
+            path, path_dot, _ = waypoint_path(task)
+            t = np.linspace(0.0, 36.0, 3601)
+            yaw = path.vector_values(t)[5]
+            yaw_rate = path_dot.vector_values(t)[5]
+            # forward at the rate, at rest, back, forward again (the legs of REVERSAL), each
+            # within 5 % away from the blends, and the path's peak rate within 6 % of it
+            for (a, b), leg in zip(((2.3, 13.1), (15.7, 18.5), (21.1, 27.5), (30.1, 35.5)),
+                                   (rate, 0.0, -rate, rate)):
+                inside = (t > a) & (t < b)
+                assert yaw_rate[inside] == pytest.approx(leg, abs=0.05 * rate)
+            assert np.abs(yaw_rate).max() <= 1.06 * rate
+            assert yaw.max() == pytest.approx((0.4 * 36.0 - 1.0) * rate, rel=0.01)  # 1 s: the ramp
+        else:
+            assert task.max_yaw_rate == rate
+            turns = np.diff([0.0, *task.goals])
+            assert all(0.5 <= abs(x) <= 1.5 + 1e-6 for x in turns)
+            spent = sum(approach_time(x, rate) + task.goal_dwell + GOAL_SETTLE for x in turns)
+            assert spent <= 36.0
+            # the next drawn turn did not fit, so the longest would not have either
+            assert spent + approach_time(1.5, rate) + task.goal_dwell + GOAL_SETTLE > 36.0
+            goal_lists.append(task.goals)
+    assert len({tuple(g) for g in goal_lists}) == len(goal_lists)  # each trial its own draws
+    assert [t.overrides for t in make_trials(spec)] == [t.overrides for t in trials]
+
+
+def test_the_generality_spec_draws_every_shape_and_motion_into_loadable_trials():
+    spec = load_spec(GENERALITY)
+    assert spec.trials == 100 and spec.sampling == "latin"
+    assert spec.success_orientation_error == 0.05 and spec.success_rotation == 0.0
+    p = spec.parameters
+    assert set(p["object_from"].args) >= {"cylinder", "sphere", "box_rounded", "box_sharp",
+                                          "prism_hex", "bottle", "egg"}
+    assert set(p["motion"].args) == {"spin", "reversal", "goals"}
+    assert p["motion.rate"].args == (0.1, 0.4) and p["mass_error"].args == (-0.6, 0.6)
+    assert p["object.friction"].args == (0.6, 1.2) and p["com_offset"].args == (0.0, 0.005)
+    assert p["sensors.tracker_latency"].args == (0.0, 0.03) and p["push.force"].args == (0, 5)
+    base = load_scenario(spec.base, [f"{k}={v}" for k, v in spec.overrides.items()])
+    values = [sample_values(spec, i) for i in range(spec.trials)]
+    # Latin sampling: every shape and every motion gets its share of the 100 trials.
+    for name in ("object_from", "motion"):
+        counts = Counter(v[name] for v in values)
+        assert max(counts.values()) - min(counts.values()) <= 1
+    for i in (0, 1, 2, 3, 4, 5):  # a few trials of each kind load as scenarios (all: 13 s)
+        s = load_scenario(spec.base, trial_overrides(spec, base, values[i], i))
+        assert 0.2 <= s.object.mass <= 0.8 and s.controller.object_mass == 0.5
+
+
 # --- one trial's outcome (sweep/running.py) -------------------------------------------------
 
 
@@ -329,6 +454,28 @@ HELD = {"dropped": False, "rotation_rad": 7.0, "max_position_error_m": 0.004,
 ])
 def test_classify_says_why_a_trial_failed(outcome, expected):
     assert classify(outcome, 30.0, 2 * math.pi, 0.010) == expected
+
+
+TRACKED = {**HELD, "max_orientation_error_rad": 0.04}
+
+
+@pytest.mark.parametrize("metrics, expected", [
+    (TRACKED, ("ok", True, "")),
+    ({**TRACKED, "max_orientation_error_rad": 0.06},
+     ("ok", False, "orientation error 0.060 rad > 0.050 rad")),
+    ({**TRACKED, "max_orientation_error_rad": None},
+     ("failed", False, "metrics.json has no max_orientation_error_rad")),
+    # with goals, reaching every one is the motion's target, whatever the path error
+    ({**TRACKED, "max_orientation_error_rad": 0.9, "goals_total": 3, "goals_reached": 3},
+     ("ok", True, "")),
+    ({**TRACKED, "goals_total": 3, "goals_reached": 2}, ("ok", False, "goals reached: 2 of 3")),
+    ({**TRACKED, "rotation_rad": 0.3, "max_position_error_m": 0.02},
+     ("ok", False, "position error 20.0 mm > 10.0 mm")),
+])
+def test_classify_judges_the_motion_s_tracking_when_asked(metrics, expected):
+    assert classify(_outcome(0, metrics), 30.0, 0.0, 0.010, 0.05) == expected
+    if expected[1] or "orientation" in expected[2] or "goals" in expected[2]:
+        assert classify(_outcome(0, metrics), 30.0, 0.0, 0.010) == ("ok", True, "")
 
 
 def test_a_run_that_rejects_its_input_is_a_failed_trial(tmp_path):
@@ -490,6 +637,24 @@ def test_throughput_over_the_elapsed_time_and_over_the_trials_wall_times(tmp_pat
     assert "20.0 s a trial on average" in report
     none = format_report(spec, summarise(spec, []))
     assert "elapsed time: not recorded" in none and "per worker" not in none
+
+
+def test_the_report_counts_why_trials_were_not_a_success_and_says_the_rule(tmp_path):
+    spec = load_spec(_spec(tmp_path, "parameters: {motion: {choice: [spin, goals]}}\n"
+                                     "success_rotation: 0\nsuccess_orientation_error: 0.05\n"))
+    reasons = ["dropped at 12.35 s (fell)", "dropped at 3.10 s (slipped)",
+               "goals reached: 1 of 3", "orientation error 0.120 rad > 0.050 rad", ""]
+    rows = [{"trial": f"{i:04d}", "status": "ok", "reason": why, "success": str(not why),
+             "motion": "spin", "rotation_rad": "1.0", "dropped": str(why[:4] == "drop"),
+             "drop_time_s": "", "gait_count": "3", "wall_time_s": "", "run_dir": "trials/x"}
+            for i, why in enumerate(reasons)]
+    s = summarise(spec, rows)
+    assert s["why_not"] == [("dropped", 2), ("goals reached", 1), ("orientation error", 1)]
+    report = format_report(spec, s)
+    assert "| dropped | 2 |" in report and "| goals reached | 1 |" in report
+    assert ("success = not dropped, max position error after the lift <= 10.0 mm and max "
+            "orientation error after the lift <= 0.050 rad (with yaw goals: every goal reached "
+            "instead)") in report
 
 
 # --- a sweep on a dask cluster started by hand (--scheduler) --------------------------------

@@ -6,6 +6,8 @@ import dataclasses as dc
 import io
 import json
 import os
+import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -171,6 +173,7 @@ def summarise(spec: SweepSpec, rows: list[dict], sessions: list[dict] = ()) -> d
         heat = {"x": x, "y": y, "x_labels": [b.label for b in bx],
                 "y_labels": [b.label for b in by], "counts": counts}
     ran = [r for r in rows if r["status"] == "ok"]
+    why = Counter(_why(r["reason"]) for r in ran if r["success"] != "True")
     lowest = sorted(ran, key=lambda r: float(r["rotation_rad"]))[:WORST]
     drops = sorted((r for r in ran if r["dropped"] == "True" and r["drop_time_s"]),
                    key=lambda r: float(r["drop_time_s"]))[:WORST]
@@ -178,7 +181,14 @@ def summarise(spec: SweepSpec, rows: list[dict], sessions: list[dict] = ()) -> d
             "failed": failed, "complete": n == spec.trials,
             "met": n == spec.trials and rate >= spec.target,
             "per_parameter": per_parameter, "heatmap": heat, "lowest_rotation": lowest,
-            "earliest_drops": drops, "throughput": throughput(rows, list(sessions))}
+            "earliest_drops": drops, "why_not": why.most_common(),
+            "throughput": throughput(rows, list(sessions))}
+
+
+def _why(reason: str) -> str:
+    """The kind of a trial's reason for not being a success: its words before the first
+    number ("dropped", "position error", "goals reached")."""
+    return re.split(r"\s*[-\d]", reason, maxsplit=1)[0].removesuffix(" at").rstrip(":")
 
 
 def draw_heatmap(heat: dict, path: Path) -> None:
@@ -213,6 +223,19 @@ def draw_heatmap(heat: dict, path: Path) -> None:
     atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=120))
 
 
+def success_rule(spec: SweepSpec) -> str:
+    """The spec's success rule in words."""
+    rule = ["not dropped"]
+    if spec.success_rotation > 0:
+        rule.append(f"rotation >= {spec.success_rotation:.3f} rad")
+    rule.append(f"max position error after the lift <= {1e3 * spec.success_position_error:.1f} mm")
+    if spec.success_orientation_error is not None:
+        rule.append(f"max orientation error after the lift <= "
+                    f"{spec.success_orientation_error:.3f} rad (with yaw goals: every goal "
+                    f"reached instead)")
+    return ", ".join(rule[:-1]) + " and " + rule[-1]
+
+
 def format_report(spec: SweepSpec, s: dict) -> str:
     """report.md: the verdict, success per parameter bin, the heatmap, the worst trials, the
     throughput."""
@@ -221,8 +244,7 @@ def format_report(spec: SweepSpec, s: dict) -> str:
     lines = [f"# Sweep: {spec.path.name}", "",
              f"Base scenario `{spec.base.name}`; {spec.trials} trials (master seed {spec.seed}"
              f"{', Latin-hypercube sampling' if spec.sampling == 'latin' else ''}); "
-             f"success = not dropped, rotation >= {spec.success_rotation:.3f} rad and max "
-             f"position error after the lift <= {1e3 * spec.success_position_error:.1f} mm.", "",
+             f"success = {success_rule(spec)}.", "",
              f"**Success rate {100 * s['rate']:.1f} %** ({s['successes']} of {s['recorded']} "
              f"recorded trials; {len(s['failed'])} failed to run). Target "
              f"{100 * spec.target:.0f} %: {verdict}.", ""]
@@ -252,6 +274,9 @@ def format_report(spec: SweepSpec, s: dict) -> str:
                          + f" | [{r['run_dir']}]({r['run_dir']}) |")
         return [*table, ""]
 
+    if s["why_not"]:
+        lines += ["## Why trials that ran were not a success", "", "| reason | trials |",
+                  "|---|---|", *(f"| {why} | {n} |" for why, n in s["why_not"]), ""]
     lines += trial_table("Lowest rotation", s["lowest_rotation"])
     lines += trial_table("Earliest drops", s["earliest_drops"])
     if s["failed"]:

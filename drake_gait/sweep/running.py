@@ -94,15 +94,18 @@ def run_trial(base: str, overrides: list[str], run_dir: str, timeout: float) -> 
 
 
 def classify(outcome: dict, timeout: float, success_rotation: float,
-             success_position_error: float) -> tuple[str, bool, str]:
+             success_position_error: float,
+             success_orientation_error: float | None = None) -> tuple[str, bool, str]:
     """(status, success, reason) of a trial from what :func:`run_trial` returned (or
     ``{"error": ...}`` when the task itself failed on its worker).
 
     ok: the run finished (held or dropped) and wrote its metrics. failed: it timed out, was
     stopped by a signal, crashed, failed inside the simulation, exited with a code a run does
     not give, or wrote no metrics.json. A failed trial is never a success; a trial that ran is a
-    success when it was not dropped, turned the object at least ``success_rotation`` and kept
-    it within ``success_position_error`` of its desired position after the lift.
+    success when it was not dropped, turned the object at least ``success_rotation``, kept
+    it within ``success_position_error`` of its desired position after the lift and, unless
+    ``success_orientation_error`` is None, tracked the motion: reached every one of its yaw
+    goals when it had some, else kept within that of its desired orientation after the lift.
     """
     if "error" in outcome:
         return "failed", False, f"worker error: {outcome['error']}"
@@ -136,6 +139,18 @@ def classify(outcome: dict, timeout: float, success_rotation: float,
     if m["max_position_error_m"] > success_position_error:
         return "ok", False, (f"position error {1e3 * m['max_position_error_m']:.1f} mm > "
                              f"{1e3 * success_position_error:.1f} mm")
+    if success_orientation_error is None:
+        return "ok", True, ""
+    if m.get("goals_total"):
+        if m["goals_reached"] < m["goals_total"]:
+            return "ok", False, f"goals reached: {m['goals_reached']} of {m['goals_total']}"
+        return "ok", True, ""
+    error = m.get("max_orientation_error_rad")
+    if error is None:
+        return "failed", False, "metrics.json has no max_orientation_error_rad"
+    if error > success_orientation_error:
+        return "ok", False, (f"orientation error {error:.3f} rad > "
+                             f"{success_orientation_error:.3f} rad")
     return "ok", True, ""
 
 
@@ -159,7 +174,8 @@ def _last_message(lines: list[str]) -> str:
 def make_row(spec: SweepSpec, trial: Trial, outcome: dict) -> dict:
     """The results.csv row of one trial (strings, as csv writes them)."""
     status, success, reason = classify(outcome, spec.timeout, spec.success_rotation,
-                                       spec.success_position_error)
+                                       spec.success_position_error,
+                                       spec.success_orientation_error)
     m = outcome.get("metrics") or {}
     row = {"trial": trial.id, "status": status, "reason": reason, "success": success}
     for name, value in trial.values.items():

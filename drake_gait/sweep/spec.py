@@ -17,6 +17,7 @@ Spec::
       seed: {integers: [0, 999999]}
     success_rotation: 6.283185307179586  # rad (default one full turn)
     success_position_error: 0.010      # m, the most max_position_error_m may be (default 10 mm)
+    success_orientation_error: 0.05    # rad (default: not judged); a goals trial: every goal
     target: 0.95                       # success rate the sweep must reach (exit 1 below)
     bins: 5                            # bins per numeric parameter in the report
     heatmap: [mass_error, push.force]
@@ -34,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from drake_gait import SWEEPS_DIR
+from drake_gait import SCENARIOS_DIR, SWEEPS_DIR
 from drake_gait.scenario import (
     Scenario,
     ScenarioError,
@@ -42,6 +43,7 @@ from drake_gait.scenario import (
     load_scenario,
     parse_yaml,
     read_utf8,
+    scale_range,
 )
 
 KINDS = ("constant", "uniform", "integers", "choice", "grid")
@@ -49,10 +51,17 @@ KINDS = ("constant", "uniform", "integers", "choice", "grid")
 SAMPLINGS = ("random", "latin")
 """How the trials draw their uniform, integers and choice parameters (see sample_values)."""
 PUSH_FIELDS = ("force", "start", "duration", "direction")
-DERIVED = ("mass_error", "size_scale", *(f"push.{f}" for f in PUSH_FIELDS))
+MOTIONS = ("spin", "reversal", "goals")
+"""The kinds of motion the ``motion`` parameter draws (see :func:`motion_task`)."""
+GEOMETRY = ("shape", "size", "edge_radius", "sides", "mesh", "scale")
+"""The object fields ``object_from`` takes from its scenario: the geometry, not the physics."""
+NUMERIC_DERIVED = ("mass_error", "size_scale", "size_fraction", "com_offset",
+                   "com_offset.direction", "motion.rate", *(f"push.{f}" for f in PUSH_FIELDS))
+DERIVED = (*NUMERIC_DERIVED, "object_from", "motion")
 """Parameters that are not a scenario field themselves but set one or more of them."""
 SPEC_KEYS = ("base", "trials", "seed", "timeout", "sampling", "overrides", "parameters",
-             "success_rotation", "success_position_error", "target", "bins", "heatmap")
+             "success_rotation", "success_position_error", "success_orientation_error",
+             "target", "bins", "heatmap")
 DEFAULT_HEATMAP = ("mass_error", "push.force")
 
 
@@ -100,6 +109,9 @@ class SweepSpec:
     success_rotation: float
     success_position_error: float
     """m: a success holds the object within this of its desired position after the lift."""
+    success_orientation_error: float | None
+    """rad, or None (not judged): a success keeps its orientation within this of the desired
+    after the lift; a trial with yaw goals must reach every one instead (its own tolerance)."""
     target: float
     bins: int
     heatmap: tuple[str, str] | None
@@ -188,15 +200,33 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
             fail(field, f"unknown push field; a push takes {', '.join(PUSH_FIELDS)}")
         parameters[name] = _distribution(node, field, fail)
     _check_derived(parameters, fail)
-    if "push.force" in parameters and "push.direction" not in parameters:
-        # A push in a random horizontal direction unless the spec says otherwise.
-        parameters["push.direction"] = Distribution("uniform", (0.0, 2 * math.pi))
+    for value in parameters.get("object_from", Distribution("constant", ())).args:
+        if not isinstance(value, str) or not value.strip():
+            fail("parameters.object_from", f"expected a scenario's name or file, got "
+                                           f"{_show(value)}")
+        try:
+            _geometry(str(_scenario_path(path, value)))
+        except ScenarioError as e:
+            fail("parameters.object_from", f"at {value}: {e}")
+    for name in ("push.force", "com_offset"):
+        # A push, and the centre of mass, off in a random horizontal direction unless the
+        # spec says otherwise.
+        direction = f"{name.split('.')[0]}.direction"
+        if name in parameters and direction not in parameters:
+            parameters[direction] = Distribution("uniform", (0.0, 2 * math.pi))
     success_rotation = _number(tree.get("success_rotation", 2 * math.pi), "success_rotation",
                                fail)
     success_position_error = _number(tree.get("success_position_error", 0.010),
                                      "success_position_error", fail)
     if not success_position_error > 0:
         fail("success_position_error", f"must be > 0 (m), got {success_position_error:g}")
+    success_orientation_error = tree.get("success_orientation_error")
+    if success_orientation_error is not None:
+        success_orientation_error = _number(success_orientation_error,
+                                            "success_orientation_error", fail)
+        if not success_orientation_error > 0:
+            fail("success_orientation_error",
+                 f"must be > 0 (rad), got {success_orientation_error:g}")
     target = _number(tree.get("target", 0.95), "target", fail)
     if not 0 <= target <= 1:
         fail("target", f"a success rate in [0, 1], got {target:g}")
@@ -218,7 +248,8 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     spec = SweepSpec(path=path, base=base, trials=trials, seed=seed, timeout=timeout,
                      sampling=sampling, overrides=dict(overrides), parameters=parameters,
                      success_rotation=success_rotation,
-                     success_position_error=success_position_error, target=target, bins=bins,
+                     success_position_error=success_position_error,
+                     success_orientation_error=success_orientation_error, target=target, bins=bins,
                      heatmap=heatmap, text=text)
     if spec.grid() and trials % spec.grid_size():
         fail("trials", f"must be a multiple of the grid's {spec.grid_size()} points "
@@ -257,7 +288,7 @@ def _check_derived(parameters: dict, fail) -> None:
     """The derived parameters must be numbers, each in its domain, and a push needs its
     force, start and duration. (A field set both by a derived parameter and by another
     parameter is caught per trial, by :func:`trial_overrides`.)"""
-    for name in DERIVED:
+    for name in NUMERIC_DERIVED:
         d = parameters.get(name)
         if d is None:
             continue
@@ -265,6 +296,18 @@ def _check_derived(parameters: dict, fail) -> None:
             if isinstance(value, bool) or not isinstance(value, (int, float, str)):
                 fail(f"parameters.{name}", f"expected numbers, got {_show(value)}")
             _number(value, f"parameters.{name}", fail)
+    for value in parameters.get("motion", Distribution("constant", ())).args:
+        if value not in MOTIONS:
+            fail("parameters.motion", f"expected one of {', '.join(MOTIONS)}, got "
+                                      f"{_show(value)}")
+    if "com_offset" in parameters:
+        if min(float(v) for v in parameters["com_offset"].args) < 0:
+            fail("parameters.com_offset", "must be >= 0 (m, the offset's length)")
+    if "motion.rate" in parameters and "motion" not in parameters:
+        fail("parameters.motion.rate", "is the rate of a motion: give motion too")
+    if "motion.rate" in parameters:
+        if min(float(v) for v in parameters["motion.rate"].args) <= 0:
+            fail("parameters.motion.rate", "must be > 0 (rad/s)")
     if "mass_error" in parameters:
         low = min(float(v) for v in parameters["mass_error"].args)
         if low <= -1:
@@ -283,6 +326,11 @@ def _check_derived(parameters: dict, fail) -> None:
     if "size_scale" in parameters:
         if min(float(v) for v in parameters["size_scale"].args) <= 0:
             fail("parameters.size_scale", "must be > 0 (object.size is multiplied by it)")
+    if "size_fraction" in parameters:
+        if "size_scale" in parameters:
+            fail("parameters.size_fraction", "give size_scale or size_fraction, not both")
+        if not all(0 <= float(v) <= 1 for v in parameters["size_fraction"].args):
+            fail("parameters.size_fraction", "must be in [0, 1] (of the hand's range)")
 
 
 def _default_heatmap(parameters: dict) -> tuple[str, str] | None:
@@ -404,15 +452,25 @@ def _stratified(d: Distribution, stratum: int, n: int, rng: np.random.Generator)
     return _round(lo + u * (hi - lo), 6)
 
 
-def trial_overrides(spec: SweepSpec, base: Scenario, values: dict) -> list[str]:
+def trial_overrides(spec: SweepSpec, base: Scenario, values: dict, index: int = 0) -> list[str]:
     """The ``key.path=value`` overrides that realise ``values`` on ``base`` (the base scenario
-    with the spec's fixed overrides): the fixed overrides first, then one or more per parameter.
+    with the spec's fixed overrides) for trial ``index``: the fixed overrides first, then one or
+    more per parameter.
 
-    mass_error e: object.mass = belief · (1 + e) and controller.object_mass = belief, the mass
-    the base scenario's controller believes (the paper's Fig. 9). size_scale s: object.size
-    times s (after any object.size or object parameter). push.*: a window of push.force N in
-    the horizontal direction push.direction (rad from +x), from push.start for push.duration
-    s, after the base scenario's own disturbance windows.
+    - mass_error e: object.mass = belief · (1 + e) and controller.object_mass = belief, the
+      mass the base scenario's controller believes (the paper's Fig. 9).
+    - object_from NAME: the object's geometry (GEOMETRY) is that of the scenario NAME (a
+      built-in's name or a file); its mass, friction and centre of mass stay.
+    - size_scale s: object.size times s (after any object.size, object or object_from
+      parameter), or a mesh's scale times s. size_fraction f instead: the s that puts the
+      object at f of the way through the scales the hand's range takes (``scale_range``), so
+      that one range suits every shape.
+    - com_offset d: the centre of mass d m off the object's centre, in the horizontal direction
+      com_offset.direction (rad from +x).
+    - push.*: a window of push.force N in the horizontal direction push.direction, from
+      push.start for push.duration s, after the base scenario's own disturbance windows.
+    - motion KIND at motion.rate (rad/s; the base's task.yaw_rate without it): the task's
+      motion, :func:`motion_task`'s (goals drawn from the trial's own stream).
     """
     fields: dict[str, object] = dict(_flatten_all(spec.overrides))
     owner = {}  # field -> the parameter that set it
@@ -432,10 +490,27 @@ def trial_overrides(spec: SweepSpec, base: Scenario, values: dict) -> list[str]:
         derive("object.mass", _round(belief * (1 + float(values["mass_error"])), 9),
                "mass_error")
         derive("controller.object_mass", _round(belief, 9), "mass_error")
+    if "object_from" in values:
+        for name, value in _geometry(str(_scenario_path(spec.path, values["object_from"]))):
+            derive(f"object.{name}", value, "object_from")
+    if "size_fraction" in values:
+        geometry = {name: fields.get(f"object.{name}", getattr(base.object, name))
+                    for name in GEOMETRY}
+        lo, hi = scale_range(dc.replace(base.object, **geometry))
+        values = {**values, "size_scale": lo + float(values["size_fraction"]) * (hi - lo)}
     if "size_scale" in values:
-        size = fields.get("object.size", base.object.size)
-        fields["object.size"] = [_round(float(values["size_scale"]) * float(x), 9)
-                                 for x in size]
+        scale = float(values["size_scale"])
+        if fields.get("object.shape", base.object.shape) == "mesh":
+            fields["object.scale"] = _round(scale * fields.get("object.scale",
+                                                               base.object.scale), 9)
+        else:
+            size = fields.get("object.size", base.object.size)
+            fields["object.size"] = [_round(scale * float(x), 9) for x in size]
+    if "com_offset" in values:
+        length, direction = float(values["com_offset"]), float(values["com_offset.direction"])
+        derive("object.com_offset", [_round(length * math.cos(direction), 9),
+                                     _round(length * math.sin(direction), 9), 0.0],
+               "com_offset")
     if "push.force" in values:
         force, direction = float(values["push.force"]), float(values["push.direction"])
         start = float(values["push.start"])
@@ -445,7 +520,90 @@ def trial_overrides(spec: SweepSpec, base: Scenario, values: dict) -> list[str]:
                         "force": [_round(force * math.cos(direction), 9),
                                   _round(force * math.sin(direction), 9), 0.0]})
         derive("disturbance", windows, "push.force")
+    if "motion" in values:
+        rate = float(values.get("motion.rate", base.task.yaw_rate))
+        duration = float(fields.get("task.duration", base.task.duration))
+        dwell = float(fields.get("task.goal_dwell", base.task.goal_dwell))
+        rng = np.random.default_rng([spec.seed, index, zlib.crc32(b"motion.goals")])
+        for key, value in motion_task(values["motion"], rate, duration, dwell, rng).items():
+            derive(f"task.{key}", value, "motion")
     return [f"{key}={_flow(value)}" for key, value in fields.items()]
+
+
+def _scenario_path(spec_path: Path, name: str) -> Path:
+    """The scenario ``name`` of an object_from: a built-in's name, or a file relative to the
+    spec file (as ``base`` is)."""
+    path = builtin(name, SCENARIOS_DIR, "scenario")
+    return path if path.is_absolute() else Path(os.path.normpath(spec_path.parent / path))
+
+
+@functools.lru_cache(maxsize=32)
+def _geometry(path: str) -> tuple:
+    """(field, value) of the object's GEOMETRY in the scenario file at ``path`` (a mesh's own
+    path made absolute by load_scenario), read once: every trial asks."""
+    source = load_scenario(path)
+    return tuple((field, getattr(source.object, field)) for field in GEOMETRY)
+
+
+REVERSAL = ((1.0, 0.4), (0.0, 0.15), (-1.0, 0.25), (1.0, 0.2))
+"""A reversal's legs: (direction, fraction of the run): forward, a rest, back, forward again."""
+REVERSAL_BLEND = 2.0
+"""s over which a reversal's rate passes from one leg's to the next (a half cosine): a path
+with corners would make the spline through its waypoints overshoot the rate by ~40 %."""
+WAYPOINT_SPACING = 1.0
+"""s between a reversal's waypoints: close enough for the spline to follow the blends."""
+GOAL_TURN = (0.5, 1.5)
+"""rad: the range of each goal's turn from the one before, either way."""
+GOAL_SETTLE = 2.0
+"""s a goal is allowed beyond its turn and its dwell when goals are fitted into a run."""
+
+
+def motion_task(kind: str, rate: float, duration: float, dwell: float,
+                rng: np.random.Generator) -> dict:
+    """The task fields (``task.`` left off) of a motion of ``kind`` (one of MOTIONS) at
+    ``rate`` rad/s in a run of ``duration`` s, each kind clearing the others' fields:
+
+    - spin: the paper's constant turn at ``rate``;
+    - reversal: waypoints along the legs of REVERSAL at ``rate`` (forward for 40 % of the run,
+      at rest for 15 %, back for 25 %, forward again; :func:`_reversal`);
+    - goals: yaw goals, each a turn of GOAL_TURN rad either way from the one before (drawn from
+      ``rng``), approached at ``rate`` at most, as many as fit in the run with ``dwell`` (the
+      task's goal_dwell) and GOAL_SETTLE s each (at least one: a shorter first turn when none
+      would).
+    """
+    if kind == "spin":
+        return {"yaw_rate": rate, "waypoints": [], "goals": []}
+    if kind == "reversal":
+        return {"waypoints": _reversal(rate, duration), "goals": []}
+    from drake_gait.systems.desired_motion import approach_time  # pydrake, for goals only
+    left, yaw, goals = duration, 0.0, []
+    while True:
+        turn = float(rng.uniform(*GOAL_TURN)) * (1.0 if rng.random() < 0.5 else -1.0)
+        if not goals:  # the first goal always fits: its turn no longer than the run allows
+            longest = (left - dwell - GOAL_SETTLE) / approach_time(1.0, rate)
+            turn = math.copysign(min(abs(turn), max(longest, 0.1)), turn)
+        spent = approach_time(turn, rate) + dwell + GOAL_SETTLE
+        if goals and spent > left:
+            break
+        left, yaw = left - spent, yaw + turn
+        goals.append(_round(yaw, 6))
+    return {"goals": goals, "max_yaw_rate": rate, "waypoints": []}
+
+
+def _reversal(rate: float, duration: float) -> list[dict]:
+    """The waypoints of a reversal (REVERSAL) at ``rate`` over ``duration`` s, every
+    WAYPOINT_SPACING s along the yaw of a rate that blends from leg to leg over REVERSAL_BLEND s,
+    from rest at t = 0 (as the path starts) to a last waypoint past the run's end."""
+    ends = np.cumsum([fraction * duration for _, fraction in REVERSAL])
+    rates = [0.0] + [direction * rate for direction, _ in REVERSAL]
+    t = np.arange(0.0, duration + 2 * REVERSAL_BLEND + 0.005, 0.01)
+    omega = np.zeros_like(t)
+    for start, before, after in zip([0.0, *ends[:-1]], rates[:-1], rates[1:]):
+        s = np.clip((t - start) / REVERSAL_BLEND + (start > 0) * 0.5, 0.0, 1.0)
+        omega += (after - before) * (1 - np.cos(np.pi * s)) / 2
+    yaw = np.concatenate([[0.0], np.cumsum((omega[1:] + omega[:-1]) / 2 * np.diff(t))])
+    times = np.arange(WAYPOINT_SPACING, t[-1] + 1e-9, WAYPOINT_SPACING)
+    return [{"time": _round(x, 6), "yaw": _round(np.interp(x, t, yaw), 6)} for x in times]
 
 
 def _flatten(key: str, value) -> list[tuple[str, object]]:
@@ -472,7 +630,7 @@ def make_trials(spec: SweepSpec) -> list[Trial]:
     trials = []
     for index, trial_id in enumerate(trial_ids(spec)):
         values = sample_values(spec, index)
-        trials.append(Trial(trial_id, values, trial_overrides(spec, base, values)))
+        trials.append(Trial(trial_id, values, trial_overrides(spec, base, values, index)))
     check_trials(spec, base, trials)
     return trials
 
