@@ -221,13 +221,10 @@ def _summarise(args, m: dict) -> None:
           f"{number('max_orientation_error_rad')} rad, gaits {m['gait_count']}, "
           f"solver failures {m['solver_failures']}, "
           f"real-time factor {number('realtime_factor', fmt='.2f')}")
-    files = ["metrics.json", "log.npz"]
-    if not args.no_recording and "recording.html" not in m.get("output_errors", {}):
-        files.append("recording.html")
-    from drake_gait.run import FIGURES
+    from drake_gait.run import OUTPUTS
 
-    files += [*FIGURES, *(["motion.png"] if (args.out / "motion.png").exists() else []),
-              "scenario.yaml"]
+    # _prepare_out removed an earlier run's outputs, so what is there is this run's.
+    files = [name for name in OUTPUTS if (args.out / name).exists()]
     print(f"outputs in {args.out}/: {' '.join(files)}")
 
 

@@ -6,11 +6,13 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JointIndex
 from reference import contact_in_world
 
+from drake_gait import PACKAGE_DIR
 from drake_gait.hand import FINGERTIP_RADIUS, N_FINGERS, HandModel
 from drake_gait.quality import hand_manipulability
 from drake_gait.scenario import ObjectConfig
 from drake_gait.sim.world import fingertip_targets, initial_grasp, solve_fingertip_ik
 
+OBJECTS_DIR = PACKAGE_DIR / "objects"
 PAPER_LIMITS_DEG = [(-10, 135), (-45, 45), (-10, 170)]
 
 
@@ -67,6 +69,16 @@ def test_abduction_moves_the_fingertip_tangentially(hand):
         J2 = hand.jacobian(k)[:, 1]
         assert abs(J2 @ tangential) > 0.05  # m/rad: most of the finger's lever
         assert abs(J2 @ radial) < 1e-6
+
+
+@pytest.mark.parametrize("obj, field", [
+    (ObjectConfig(shape="sphere", size=[0.12]), "object.size"),
+    (ObjectConfig(shape="mesh", size=[], mesh=str(OBJECTS_DIR / "bottle.obj"), scale=5.0),
+     "object.mesh"),
+])
+def test_an_object_out_of_reach_names_the_field_that_sizes_it(hand, obj, field):
+    with pytest.raises(ValueError, match=f"^{field}: the hand cannot reach this object"):
+        initial_grasp(obj, RigidTransform([0.0, 0.0, 0.011]), hand)
 
 
 def test_a_turn_without_gaits_runs_out_of_reach_short_of_a_quarter_turn(hand):

@@ -1,6 +1,8 @@
 """A short `drake-gait run` writes every output of docs/design.md §6; bad input exits 2 in one
 line."""
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -25,14 +27,20 @@ LOG_SHAPES = {"object_pose": 7, "object_pose_desired": 7, "q": 12, "v": 12, "tau
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    code = main(["run", "cylinder", "--out", str(out), "--set", "task.duration=1.5",
-                 "--force"])
-    return out, code
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["run", "cylinder", "--out", str(out), "--set", "task.duration=1.5",
+                     "--force"])
+    return out, code, printed.getvalue()
 
 
 def test_short_run_writes_every_output(short_run):
-    out, code = short_run
+    out, code, printed = short_run
     assert code == 0
+    # ...and its last line names every file it wrote
+    listed = printed.splitlines()[-1].removeprefix(f"outputs in {out}/: ").split()
+    assert sorted(listed) == sorted(p.name for p in out.iterdir())
+    assert {"recording.html", "log.npz", "grasp.png", "scenario.yaml"} <= set(listed)
     metrics = json.loads((out / "metrics.json").read_text())
     assert METRIC_KEYS <= metrics.keys()
     assert metrics["dropped"] is False and metrics["stopped"] == "completed"
@@ -52,7 +60,7 @@ def test_short_run_writes_every_output(short_run):
 
 def test_metrics_come_from_the_log(short_run):
     """The held object is lifted, and the metrics agree with the logged poses."""
-    out, _ = short_run
+    out, *_ = short_run
     metrics = json.loads((out / "metrics.json").read_text())
     log = np.load(out / "log.npz")
     pose = log["object_pose"]
@@ -63,7 +71,7 @@ def test_metrics_come_from_the_log(short_run):
 
 
 def test_refuses_to_overwrite_a_run(short_run, capsys):
-    out, _ = short_run
+    out, *_ = short_run
     assert main(["run", str(CYLINDER), "--out", str(out)]) == 2
     assert "--force" in capsys.readouterr().err
 
@@ -244,7 +252,7 @@ def test_longest_limit_hold_is_the_longest_stretch_a_holding_finger_sits_at_a_li
 
 
 def test_report_rewrites_the_figures_and_tables_the_paper_against_the_run(short_run):
-    out, _ = short_run
+    out, *_ = short_run
     assert main(["report", str(out)]) == 0
     table = (out / "report.md").read_text()
     assert str(out.parent) not in table  # the report names its run, not where it lies

@@ -125,14 +125,18 @@ def fingertip_targets(obj: ObjectConfig, X_WO: RigidTransform, hand: HandModel,
 
 def initial_grasp(obj: ObjectConfig, X_WO: RigidTransform, hand: HandModel) -> np.ndarray:
     """Joint angles that put every fingertip sphere on the object's surface (within the joint
-    limits). Raises ValueError if the hand cannot reach."""
+    limits). Raises ValueError, naming the object's size field, if the hand cannot reach."""
     targets = fingertip_targets(obj, X_WO, hand, INITIAL_PENETRATION)
-    return solve_fingertip_ik(hand, targets, hand.q_mid)
+    try:
+        return solve_fingertip_ik(hand, targets, hand.q_mid)
+    except ValueError as e:
+        raise ValueError(f"object.{obj.solid().size_field}: {e}") from None
 
 
 def solve_fingertip_ik(hand: HandModel, p_WT_target: np.ndarray, q_start: np.ndarray,
                        tol: float = 1e-7) -> np.ndarray:
-    """Damped Newton steps on each finger's 3×3 kinematics, clipped to the joint limits."""
+    """Damped Newton steps on each finger's 3×3 kinematics, clipped to the joint limits. Raises
+    ValueError when they do not reach the targets."""
     q = q_start.copy()
     for _ in range(200):
         hand.update(q)
@@ -145,8 +149,7 @@ def solve_fingertip_ik(hand: HandModel, p_WT_target: np.ndarray, q_start: np.nda
             s = finger_slice(k)
             q[s] = np.clip(q[s] + dq, hand.q_min[s], hand.q_max[s])
     worst = np.max(np.linalg.norm(err, axis=1))
-    raise ValueError(
-        f"object.size: the hand cannot reach this object (fingertip error {worst:.4f} m)")
+    raise ValueError(f"the hand cannot reach this object (fingertip error {worst:.4f} m)")
 
 
 def solid_hand(plant: MultibodyPlant, scene_graph: SceneGraph, hand: ModelInstanceIndex
