@@ -471,6 +471,8 @@ TRACKED = {**HELD, "max_orientation_error_rad": 0.04}
     ({**TRACKED, "goals_total": 3, "goals_reached": 2}, ("ok", False, "goals reached: 2 of 3")),
     ({**TRACKED, "rotation_rad": 0.3, "max_position_error_m": 0.02},
      ("ok", False, "position error 20.0 mm > 10.0 mm")),
+    # success_rotation 0 does not judge the rotation: goals may end short of the start
+    ({**TRACKED, "rotation_rad": -0.4, "goals_total": 2, "goals_reached": 2}, ("ok", True, "")),
 ])
 def test_classify_judges_the_motion_s_tracking_when_asked(metrics, expected):
     assert classify(_outcome(0, metrics), 30.0, 0.0, 0.010, 0.05) == expected

@@ -102,7 +102,8 @@ def classify(outcome: dict, timeout: float, success_rotation: float,
     ok: the run finished (held or dropped) and wrote its metrics. failed: it timed out, was
     stopped by a signal, crashed, failed inside the simulation, exited with a code a run does
     not give, or wrote no metrics.json. A failed trial is never a success; a trial that ran is a
-    success when it was not dropped, turned the object at least ``success_rotation``, kept
+    success when it was not dropped, turned the object at least ``success_rotation`` (0: not
+    judged, as yaw goals may end short of where they began), kept
     it within ``success_position_error`` of its desired position after the lift and, unless
     ``success_orientation_error`` is None, tracked the motion: reached every one of its yaw
     goals when it had some, else kept within that of its desired orientation after the lift.
@@ -133,7 +134,7 @@ def classify(outcome: dict, timeout: float, success_rotation: float,
         when = f" at {at:.2f} s" if at is not None else ""
         why = f" ({m['drop_reason']})" if m.get("drop_reason") else ""
         return "ok", False, f"dropped{when}{why}"
-    if m["rotation_rad"] < success_rotation:
+    if success_rotation > 0 and m["rotation_rad"] < success_rotation:
         return "ok", False, (f"rotation {m['rotation_rad']:.2f} rad < "
                              f"{success_rotation:.2f} rad")
     if m["max_position_error_m"] > success_position_error:
