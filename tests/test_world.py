@@ -167,10 +167,11 @@ def test_a_zero_com_offset_builds_the_centred_inertia_bitwise(shape, size):
 
 
 def test_only_the_sim_side_reads_the_com_offset():
-    # docs/design.md §2: the controller is not told where the centre of mass is.
+    # docs/design.md §2: the controller is not told where the centre of mass is. (A sweep
+    # draws it as one of its trials' scenario fields, the physics of each run.)
     readers = {p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*.py")
                if "com_offset" in p.read_text()}
-    assert readers == {"scenario.py", "sim/world.py"}
+    assert readers == {"scenario.py", "sim/world.py", "sweep/spec.py"}
 
 
 def _pushed_up(overrides):
