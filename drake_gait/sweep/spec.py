@@ -208,25 +208,20 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
             _geometry(str(_scenario_path(path, value)))
         except ScenarioError as e:
             fail("parameters.object_from", f"at {value}: {e}")
-    for name in ("push.force", "com_offset"):
+    for name, direction in (("push.force", "push.direction"),
+                            ("com_offset", "com_offset.direction")):
         # A push, and the centre of mass, off in a random horizontal direction unless the
         # spec says otherwise.
-        direction = f"{name.split('.')[0]}.direction"
         if name in parameters and direction not in parameters:
             parameters[direction] = Distribution("uniform", (0.0, 2 * math.pi))
     success_rotation = _number(tree.get("success_rotation", 2 * math.pi), "success_rotation",
                                fail)
-    success_position_error = _number(tree.get("success_position_error", 0.010),
-                                     "success_position_error", fail)
-    if not success_position_error > 0:
-        fail("success_position_error", f"must be > 0 (m), got {success_position_error:g}")
+    success_position_error = _positive(tree.get("success_position_error", 0.010),
+                                       "success_position_error", "m", fail)
     success_orientation_error = tree.get("success_orientation_error")
     if success_orientation_error is not None:
-        success_orientation_error = _number(success_orientation_error,
-                                            "success_orientation_error", fail)
-        if not success_orientation_error > 0:
-            fail("success_orientation_error",
-                 f"must be > 0 (rad), got {success_orientation_error:g}")
+        success_orientation_error = _positive(success_orientation_error,
+                                              "success_orientation_error", "rad", fail)
     target = _number(tree.get("target", 0.95), "target", fail)
     if not 0 <= target <= 1:
         fail("target", f"a success rate in [0, 1], got {target:g}")
@@ -303,9 +298,9 @@ def _check_derived(parameters: dict, fail) -> None:
     if "com_offset" in parameters:
         if min(float(v) for v in parameters["com_offset"].args) < 0:
             fail("parameters.com_offset", "must be >= 0 (m, the offset's length)")
-    if "motion.rate" in parameters and "motion" not in parameters:
-        fail("parameters.motion.rate", "is the rate of a motion: give motion too")
     if "motion.rate" in parameters:
+        if "motion" not in parameters:
+            fail("parameters.motion.rate", "is the rate of a motion: give motion too")
         if min(float(v) for v in parameters["motion.rate"].args) <= 0:
             fail("parameters.motion.rate", "must be > 0 (rad/s)")
     if "mass_error" in parameters:
@@ -356,6 +351,13 @@ def _number(value, field, fail) -> float:
             if math.isfinite(number):
                 return number
     return fail(field, f"expected a finite number, got {_show(value)}")
+
+
+def _positive(value, field, unit, fail) -> float:
+    number = _number(value, field, fail)
+    if not number > 0:
+        fail(field, f"must be > 0 ({unit}), got {number:g}")
+    return number
 
 
 def _integer(value, field, fail, minimum: int | None = None) -> int:
@@ -507,18 +509,15 @@ def trial_overrides(spec: SweepSpec, base: Scenario, values: dict, index: int = 
             size = fields.get("object.size", base.object.size)
             fields["object.size"] = [_round(scale * float(x), 9) for x in size]
     if "com_offset" in values:
-        length, direction = float(values["com_offset"]), float(values["com_offset.direction"])
-        derive("object.com_offset", [_round(length * math.cos(direction), 9),
-                                     _round(length * math.sin(direction), 9), 0.0],
+        derive("object.com_offset",
+               _horizontal(float(values["com_offset"]), float(values["com_offset.direction"])),
                "com_offset")
     if "push.force" in values:
         force, direction = float(values["push.force"]), float(values["push.direction"])
         start = float(values["push.start"])
         end = _round(start + float(values["push.duration"]), 9)
         windows = [dc.asdict(w) for w in base.disturbance]
-        windows.append({"start": start, "end": end,
-                        "force": [_round(force * math.cos(direction), 9),
-                                  _round(force * math.sin(direction), 9), 0.0]})
+        windows.append({"start": start, "end": end, "force": _horizontal(force, direction)})
         derive("disturbance", windows, "push.force")
     if "motion" in values:
         rate = float(values.get("motion.rate", base.task.yaw_rate))
@@ -528,6 +527,12 @@ def trial_overrides(spec: SweepSpec, base: Scenario, values: dict, index: int = 
         for key, value in motion_task(values["motion"], rate, duration, dwell, rng).items():
             derive(f"task.{key}", value, "motion")
     return [f"{key}={_flow(value)}" for key, value in fields.items()]
+
+
+def _horizontal(length: float, direction: float) -> list[float]:
+    """The horizontal vector of ``length`` at ``direction`` rad from +x (a push, a c.o.m.)."""
+    return [_round(length * math.cos(direction), 9), _round(length * math.sin(direction), 9),
+            0.0]
 
 
 def _scenario_path(spec_path: Path, name: str) -> Path:
