@@ -473,6 +473,20 @@ class ActuatorConfig:
     """Standard deviation (N·m) of the joint torque sensors."""
 
 
+@dc.dataclass
+class HandConfig:
+    """The simulated hand's contact geometry (sim side; the controller's own model of the hand
+    takes only the SDF's kinematics)."""
+
+    fingertip_resolution: float = checked(0.01, positive)
+    """The mesh resolution hint (m) of the compliant fingertip spheres' hydroelastic
+    representation (radius 10 mm). The 10 mm default makes each fingertip a coarse polyhedron:
+    a lightly loaded fingertip's tactile normal, inferred from where on the sphere the pressure
+    sits, was then 18° off the true surface normal (median, 0.05–0.5 N, on the paper's
+    cylinder), and 4° under a holding load; at 5 mm, 4° and 1.2°, at 3 mm 3° and 1.1°. Finer
+    costs plant time: the plant alone ran 1.65× slower at 5 mm (docs/performance.md)."""
+
+
 def _on_a_quarter_of_the_fingertip(value, sensors=None) -> str | None:
     quarter = math.pi / 2 * FINGERTIP_RADIUS
     if value <= quarter:
@@ -548,6 +562,7 @@ class Scenario:
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     sensors: SensorConfig = dc.field(default_factory=SensorConfig)
     actuator: ActuatorConfig = dc.field(default_factory=ActuatorConfig)
+    hand: HandConfig = dc.field(default_factory=HandConfig)
     disturbance: list[DisturbanceWindow] = dc.field(default_factory=list)
     plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
     seed: int = checked(0, non_negative)

@@ -20,6 +20,7 @@ from pydrake.geometry import (
     GeometryId,
     GeometrySet,
     ProximityProperties,
+    RoleAssign,
     SceneGraph,
 )
 from pydrake.math import RigidTransform
@@ -169,6 +170,18 @@ def solid_hand(plant: MultibodyPlant, scene_graph: SceneGraph, hand: ModelInstan
     return tips
 
 
+def _set_fingertip_resolution(plant: MultibodyPlant, scene_graph: SceneGraph,
+                              tips: list[GeometryId], resolution: float) -> None:
+    """Gives the fingertip spheres' hydroelastic meshes ``resolution`` (m) in place of the
+    SDF's hint (the scenario's ``hand.fingertip_resolution``)."""
+    inspector = scene_graph.model_inspector()
+    for tip in tips:
+        props = ProximityProperties(inspector.GetProximityProperties(tip))
+        if props.GetProperty("hydroelastic", "resolution_hint") != resolution:  # else the SDF's
+            props.UpdateProperty("hydroelastic", "resolution_hint", resolution)
+            scene_graph.AssignRole(plant.get_source_id(), tip, props, RoleAssign.kReplace)
+
+
 def add_world(builder: DiagramBuilder, scenario: Scenario,
               hold_gains: PdControllerGains | None = None) -> World:
     """Adds plant and scene graph for ``scenario``; with ``hold_gains`` the hand's actuators get
@@ -210,6 +223,7 @@ def add_world(builder: DiagramBuilder, scenario: Scenario,
     X_WO0 = RigidTransform([0.0, 0.0, 0.0])
     q0 = initial_grasp(obj, X_WO0, HandModel())
     tips = solid_hand(plant, scene_graph, hand)
+    _set_fingertip_resolution(plant, scene_graph, tips, scenario.hand.fingertip_resolution)
     return World(plant, scene_graph, hand, object_instance, body, tips, q0, X_WO0, obj,
                  X_WP.translation()[2] + h / 2)
 
