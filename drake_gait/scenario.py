@@ -478,13 +478,17 @@ class HandConfig:
     """The simulated hand's contact geometry (sim side; the controller's own model of the hand
     takes only the SDF's kinematics)."""
 
-    fingertip_resolution: float = checked(0.01, positive)
+    fingertip_resolution: float = checked(0.005, positive)
     """The mesh resolution hint (m) of the compliant fingertip spheres' hydroelastic
-    representation (radius 10 mm). The 10 mm default makes each fingertip a coarse polyhedron:
-    a lightly loaded fingertip's tactile normal, inferred from where on the sphere the pressure
-    sits, was then 18° off the true surface normal (median, 0.05–0.5 N, on the paper's
-    cylinder), and 4° under a holding load; at 5 mm, 4° and 1.2°, at 3 mm 3° and 1.1°. Finer
-    costs plant time: the plant alone ran 1.65× slower at 5 mm (docs/performance.md)."""
+    representation (radius 10 mm; the SDF's own hint is this default). At 10 mm each fingertip
+    is a coarse polyhedron: where on it a light touch presses sits on one facet, and the
+    tactile normal inferred from it was 18° off the true surface normal (median, 0.05–0.5 N,
+    the paper's cylinder), 3–4° under a holding load; at 5 mm, 4° and 1.2°; at 3 mm, 3° and
+    1.1°. With 5 mm instead of 10, every ``drake-gait eval`` row held its targets and most
+    tracked closer: the sphere within 0.010 rad (0.089), the wide ellipsoid 0.010 (0.381),
+    the large cylinder 13.20 rad within 0.037 rad (11.56 rad, 1.65 rad behind), the hexagonal
+    prism 0.011 (0.098). The cost is plant time: the plant alone ran 1.65× slower at 5 mm, 3.5× at
+    3 mm (docs/performance.md)."""
 
 
 def _on_a_quarter_of_the_fingertip(value, sensors=None) -> str | None:

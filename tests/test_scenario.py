@@ -140,6 +140,7 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["controller.object_mass=.inf"], "controller.object_mass"),
     (["controller.object_mass="], "controller.object_mass"),
     (["actuator.time_constant=-1"], "actuator.time_constant"),
+    (["hand.fingertip_resolution=0"], "hand.fingertip_resolution"),
     (["task.lift=-0.01"], "task.lift"),
     (["controller.torque_loop.ki=-1"], "controller.torque_loop.ki"),
     (["controller.quality.gait_rest=4"], "controller.quality.gait_rest"),

@@ -300,3 +300,39 @@ def test_a_contact_on_a_link_is_not_felt():
         dut_context, plant.get_body_poses_output_port().Eval(plant_context))
     assert not dut.GetOutputPort("normal_force").Eval(dut_context).any()
     assert not dut.GetOutputPort("p_TC").Eval(dut_context).any()  # nor where it touches
+
+
+def _light_touch_normal_errors(resolution):
+    """The angle (deg) between each fingertip's tactile normal and the cylinder's radial one,
+    the fingers closed 0.01 rad past the grasp for 0.2 s (0.02–0.3 N)."""
+    builder = DiagramBuilder()
+    scenario = load_scenario(None, [f"hand.fingertip_resolution={resolution}"])
+    world = add_world(builder, scenario, PdControllerGains(p=5.0, d=0.25))
+    plant = world.plant
+    src = builder.AddSystem(ConstantVectorSource(
+        np.r_[world.q0 + np.tile([0.01, 0.0, 0.01], 4), np.zeros(12)]))
+    builder.Connect(src.get_output_port(), plant.get_desired_state_input_port(world.hand))
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(12)))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))
+    sim = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
+    world.set_initial_state(plant_context)
+    sim.AdvanceTo(0.2)
+    _, _, p_TC = _read(world, plant.get_contact_results_output_port().Eval(plant_context),
+                       plant.get_body_poses_output_port().Eval(plant_context))
+    hand = HandModel()
+    hand.update(plant.GetPositions(plant_context, world.hand))
+    errors = []
+    for k in range(4):
+        _, n_W = contact_in_world(hand.X_WT(k), p_TC[k])
+        centre = hand.X_WT(k).translation()
+        radial_in = -np.r_[centre[:2], 0.0] / np.linalg.norm(centre[:2])
+        errors.append(np.degrees(np.arccos(min(1.0, n_W @ radial_in))))
+    return errors
+
+
+def test_a_finer_fingertip_mesh_senses_a_light_touch_s_normal_truer():
+    # The 10 mm mesh makes the 10 mm fingertip a coarse polyhedron: a light touch's pressure
+    # sits on one facet, off the true contact's direction (measured 9–12°).
+    assert max(_light_touch_normal_errors(0.01)) > 8.0
+    assert max(_light_touch_normal_errors(0.005)) < 5.0

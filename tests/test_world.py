@@ -235,3 +235,24 @@ def test_an_object_with_edges_is_held_with_two_fingertips_on_its_corners(tmp_pat
         p_OC = (p_WC - log["object_pose"][i, :3]) @ R_WO
         corners = np.array([[0.0, 0.035], [0.0, -0.035]])
         assert np.all(np.linalg.norm(p_OC[[1, 3], :2] - corners, axis=1) < 0.003), p_OC
+
+
+def _resolution_hints(world):
+    inspector = world.scene_graph.model_inspector()
+    hints = {}
+    for geometry in inspector.GetAllGeometryIds():
+        props = inspector.GetProximityProperties(geometry)
+        if props is not None and props.HasProperty("hydroelastic", "resolution_hint"):
+            hints[geometry] = props.GetProperty("hydroelastic", "resolution_hint")
+    return hints
+
+
+def test_the_fingertips_take_the_scenario_s_mesh_resolution_and_nothing_else_does():
+    default, _ = _built([])
+    finer, _ = _built(["hand.fingertip_resolution=0.003"])
+    # The default is the SDF's own hint, untouched.
+    assert [_resolution_hints(default)[g] for g in default.fingertip_geometries] == [0.005] * 4
+    assert [_resolution_hints(finer)[g] for g in finer.fingertip_geometries] == [0.003] * 4
+    others = [h for g, h in _resolution_hints(finer).items() if g not in finer.fingertip_geometries]
+    assert others == [h for g, h in _resolution_hints(default).items()
+                      if g not in default.fingertip_geometries]
