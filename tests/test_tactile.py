@@ -18,27 +18,31 @@ from drake_gait.sim.tactile import TactileSensorArray
 from drake_gait.sim.world import add_world, solid_hand
 
 
-@pytest.fixture(scope="module")
-def squeezing():
-    """Contact results and body poses after 0.2 s of the hand squeezing the cylinder."""
+def _squeezed(flex: float, overrides=()):
+    """World, contact results, body poses and plant context after 0.2 s of the hand held by
+    Drake's PD ``flex`` rad past the grasp (J1 and J3 of each finger) on the cylinder."""
     builder = DiagramBuilder()
-    world = add_world(builder, load_scenario(), PdControllerGains(p=5.0, d=0.25))
+    world = add_world(builder, load_scenario(None, list(overrides)),
+                      PdControllerGains(p=5.0, d=0.25))
     plant = world.plant
-    hand = HandModel()
-    hand.update(world.q0)
-    q_squeeze = world.q0 + np.tile([0.03, 0.0, 0.03], 4)  # flex inwards
+    q_squeeze = world.q0 + np.tile([flex, 0.0, flex], 4)  # flex inwards
     src = builder.AddSystem(ConstantVectorSource(np.r_[q_squeeze, np.zeros(12)]))
     builder.Connect(src.get_output_port(), plant.get_desired_state_input_port(world.hand))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(12)))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))
-    diagram = builder.Build()
-    sim = Simulator(diagram)
+    sim = Simulator(builder.Build())
     plant_context = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
     world.set_initial_state(plant_context)
     sim.AdvanceTo(0.2)
     results = plant.get_contact_results_output_port().Eval(plant_context)
     poses = plant.get_body_poses_output_port().Eval(plant_context)
     return world, results, poses, plant_context
+
+
+@pytest.fixture(scope="module")
+def squeezing():
+    """Contact results and body poses after 0.2 s of the hand squeezing the cylinder."""
+    return _squeezed(0.03)
 
 
 def _read(world, results, poses, **kwargs):
@@ -305,23 +309,11 @@ def test_a_contact_on_a_link_is_not_felt():
 def _light_touch_normal_errors(resolution):
     """The angle (deg) between each fingertip's tactile normal and the cylinder's radial one,
     the fingers closed 0.01 rad past the grasp for 0.2 s (0.02–0.3 N)."""
-    builder = DiagramBuilder()
-    scenario = load_scenario(None, [f"hand.fingertip_resolution={resolution}"])
-    world = add_world(builder, scenario, PdControllerGains(p=5.0, d=0.25))
-    plant = world.plant
-    src = builder.AddSystem(ConstantVectorSource(
-        np.r_[world.q0 + np.tile([0.01, 0.0, 0.01], 4), np.zeros(12)]))
-    builder.Connect(src.get_output_port(), plant.get_desired_state_input_port(world.hand))
-    zero = builder.AddSystem(ConstantVectorSource(np.zeros(12)))
-    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))
-    sim = Simulator(builder.Build())
-    plant_context = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
-    world.set_initial_state(plant_context)
-    sim.AdvanceTo(0.2)
-    _, _, p_TC = _read(world, plant.get_contact_results_output_port().Eval(plant_context),
-                       plant.get_body_poses_output_port().Eval(plant_context))
+    world, results, poses, plant_context = _squeezed(
+        0.01, [f"hand.fingertip_resolution={resolution}"])
+    _, _, p_TC = _read(world, results, poses)
     hand = HandModel()
-    hand.update(plant.GetPositions(plant_context, world.hand))
+    hand.update(world.plant.GetPositions(plant_context, world.hand))
     errors = []
     for k in range(4):
         _, n_W = contact_in_world(hand.X_WT(k), p_TC[k])
