@@ -278,55 +278,46 @@ class GaitLpConfig:
 
     qdot_max: float = checked(2.5, positive)
     """(8b): |q̇| ≤ qdot_max (rad/s). §6.2 has 1; see ``sigma`` for why the gaits are faster."""
-    sigma: float = checked(0.008, positive)
-    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 4 rad/s² at this period. §6.2 has
-    0.002 (1 rad/s²). Fast relocations hold the object steadier. With σ 0.003 and |q̇| ≤ 1 a
-    gait of the paper's cylinder took 1.8 s, and its position error grew from ~2 mm to ~10 mm
-    over the run (the mean over 6 s windows), off in a direction that turned with each gait
-    and was not taken back in the holds between: the force QP asked for 2–3.6 N sideways
-    while the object stayed put, its fingers straightened (J3 near 0°) by then: a finger at
-    full reach holds its contact by friction, a tether the QP knows nothing of, and when it
-    lifts off the object jumps ~15 mm. With σ 0.006, |q̇| ≤ 2 and ``sigma_brake`` 0.024 a gait
-    takes 1.2 s and the error stays at 2–3 mm (at most 5.9 mm, 0.019 rad; σ 0.006 alone:
-    10.0 mm; with ``quality.rate_stop_fraction`` as well, 7.0 mm, 0.017 rad — measured).
-    Each relocation still ends at ``finger_clearance`` from the neighbour that gaits next
-    (CHANGELOG.md), so a faster gait moves its fingertip back less (33° round the object
-    against 47°) but more often. With σ 0.008 and |q̇| ≤ 2.5 the wide ellipsoid
-    (``ellipsoid_wide.yaml``) was held to the end, 13.20 rad; at 0.006 and 2 it was dropped at
-    54.7 s, when finger 1 let go while finger 0 was nearly straight (J3 5°) and finger 2 had
-    re-joined 0.3 s before with 1 N, and some finger's J3 was below 5° for 7.9 % of the run
-    (4.3 % then); but the large cylinder (``cylinder_large.yaml``) stalled at 6.53 rad from ~40
-    s (10.52 rad before): single runs are draws (CHANGELOG.md). The paper's cylinder and
-    ellipsoid kept 2.3 mm / 0.010 rad and 2.6 mm / 0.011 rad (2.4 mm / 0.011 rad before); with the
-    earlier hand's knuckles moved out to 8.5 cm (CHANGELOG.md) the same step took the
-    ellipsoid's lag from 0.030 to 0.011 rad — measured."""
+    sigma: float = checked(0.012, positive)
+    """(8d): |q̇ − q̇_prev|∞ ≤ σ per control period (rad/s): 6 rad/s² at this period. §6.2 has
+    0.002 (1 rad/s²). Fast relocations hold the object steadier and keep the hand off its joint
+    limits. With σ 0.003 and |q̇| ≤ 1 a gait of the paper's cylinder took 1.8 s, and its
+    position error grew from ~2 mm to ~10 mm over the run, the fingers straightened by then (a
+    finger at full reach holds its contact by friction, a tether the force QP knows nothing of,
+    and when it lifts off the object jumps ~15 mm). With σ 0.008 (and ``clearance_braking``
+    0.05) a gait took ~0.85 s there, and above ~0.22 rad/s the relocations fell behind the
+    turn: the holders ran into their joint limits, a jammed finger unfolds before its fingertip
+    moves (its joints at 1.5–2 rad/s, the fingertip at ~1 cm/s for the first 0.4 s), so each
+    gait took longer and the hand fell further behind (``reversal``'s 0.3 rad/s leg lagged
+    0.57 rad; ``circle_tilt`` 0.97 rad). With σ 0.012 and ``clearance_braking`` 0.2 a gait
+    takes ~0.6 s, the fingertip peaking at 9–12 cm/s, the hand stays clear of its limits (Q_h
+    ≈ −0.04 at each gait's start) and both track within 0.009 rad and 1.3 mm; the headline
+    campaign's first 12 trials succeeded as before (CHANGELOG.md has the rows). Each relocation
+    still ends at ``finger_clearance`` from the neighbour that gaits next, so at 0.4 rad/s the
+    relocations' reach, not their pace, falls short."""
     sigma_brake: float = checked(0.024, _zero_or_at_least_sigma)
     """Extension of (8d) (rad/s per period): a joint may slow towards rest by up to this much
     per tick (``GaitLp.solve``); 0 is the paper's symmetric bound. A fast relocation that has
     passed its best contact needs ticks to stop, each with Q̇ < 0: with σ 0.006 and |q̇| ≤ 2
     but no brake, 86.5 % of the paper's cylinder's gait samples had Q̇ > 0 (its Fig. 8
     target is 95 %); with 0.024, 94.3 %, and with the firm-contact end of a gait
-    (``GraspQualityAnalyzer``) as well, 98.6 % (measured; 99.9 % at σ 0.008 and |q̇| ≤ 2.5)."""
+    (``GraspQualityAnalyzer``) as well, 98.6 % (measured; 99.9 % at σ 0.008 and |q̇| ≤ 2.5, 99 %
+    at σ 0.012 with ``clearance_braking`` 0.2)."""
     finger_clearance: float = checked(0.01, non_negative)
     """Extension of (8) (m): the gaiting fingertip keeps at least this gap to the other
     fingertips' spheres (FingerGaitPlanner explains the rows); 0 is the paper's LP. Fingertips
     touching each other preceded 4 of 5 drops in eight noisy 36 s cylinder runs; with 0.01 and
     ``quality.max_normal_gap`` 3.4, 8 of the same 8 runs made a full turn undropped (0.005: 6,
     0.015: 6; neither extension: 2 — measured)."""
-    clearance_braking: float = checked(0.05, positive)
+    clearance_braking: float = checked(0.2, positive)
     """The clearance rows' braking deceleration b (m/s²): a fingertip may close on another only
     as fast as it could still stop at this deceleration before the clearance
-    (``FingerGaitPlanner._clearance``). Set when (8d) allowed 1.5 rad/s² (σ 0.003), it now sets
-    the tail of every relocation: the last ~0.6 s of a 1.4 s gait creep up to the neighbour.
-    Faster braking is not a way past the ~0.22 rad/s the cylinder turns at most
-    (docs/results/speed_curve): with 0.6 (what ``sigma_brake``'s 12 rad/s² gives at the distal
-    link) the noise-free ``fast`` (0.4 rad/s) turned 10.57 rad of 13.2 against 7.53, its gaits
-    1.0 s instead of 1.4, and the sphere and the large cylinder held 13.20 rad at 0.2 rad/s;
-    but under the headline's tracker noise the speed curve's cylinder was dropped in 7 of its
-    12 trials at 0.3–0.8 rad/s (none with 0.05), the paper's cylinder kept Q̇ > 0 on only 93 %
-    of its gait samples (the fingertip stopped at the clearance, Q̇ = 0, until back in firm
-    contact; its eval target is 95 %) and the ellipsoid slipped to 12.5 mm / 0.73 rad. The
-    headline campaign's first 12 trials succeeded either way — measured."""
+    (``FingerGaitPlanner._clearance``). It sets the tail of a relocation that runs up to its
+    neighbour: at 0.05 (set when (8d) allowed 1.5 rad/s²) the last ~0.6 s of each such gait
+    crept up to the neighbour; with ``sigma`` 0.012, 0.2 takes the gait to ~0.6 s (see
+    ``sigma``). At 0.6 (with σ 0.008) the speed curve's cylinder, under the headline campaign's
+    tracker noise, was dropped in 7 of its 12 trials at 0.3–0.8 rad/s (none at 0.05), and the
+    paper's cylinder kept Q̇ > 0 on only 93 % of its gait samples — measured."""
     keep_grasp_plane: bool = True
     """Extension of (8): the gaiting fingertip also moves parallel to the grasp plane, square to
     the tracked object's z axis (FingerGaitPlanner explains why); false is the paper's LP

@@ -119,6 +119,14 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     assert slide < -np.radians(10.0)
 
 
+def test_a_relocation_is_over_within_half_a_second(gait_run):
+    """The first relocation takes under 0.5 s (measured 0.37 s; 0.61 s with σ 0.008 and a
+    0.05 m/s² clearance braking): the pace that keeps the holders off their joint limits at
+    0.3 rad/s (``GaitLpConfig.sigma``)."""
+    start, end, _ = finished_gait_windows(gait_run["breaking_finger"])[0]
+    assert gait_run["t"][end] - gait_run["t"][start] < 0.5
+
+
 def test_the_quality_measured_from_the_log_is_what_the_analyzer_saw(gait_run):
     """Q recomputed from the logged q and tactile readings matches the analyzer's own Q, which
     it computed from the same encoders and sensors a tick earlier, on nearly every sample (a

@@ -223,7 +223,7 @@ def test_a_turned_normal_does_not_make_the_lp_infeasible(hand, p_TC):
     dut, context, cfg = _make(hand, p_TC)
     J, n, _ = _finger_terms(hand, BENCH_POSTURE, p_TC, 0, cfg)
     a = J.T @ n
-    qdot_prev = 0.012 * a / np.linalg.norm(a)  # a · q̇_prev >> σ |a|_1
+    qdot_prev = 1.5 * cfg.gait_lp.sigma * a / np.linalg.norm(a)  # a · q̇_prev >> σ |a|_1
     assert a @ qdot_prev > cfg.gait_lp.sigma * np.abs(a).sum()
     dut.set_memory(context, qdot_prev=qdot_prev, finger=0)
     qdot_des = _out(dut, context, "qdot_des")
