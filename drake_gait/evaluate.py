@@ -45,6 +45,12 @@ PAPER = (HELD, _at_least("rotation_rad", TWO_TURNS), _at_most("max_position_erro
 ROBUST = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
           _at_most("max_orientation_error_rad", 0.04))
 GENERAL = (HELD, _at_least("rotation_rad", 2 * math.pi), ON_PATH)
+EDGED = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
+         _at_most("max_orientation_error_rad", 0.05))
+"""Two turns of an object with edges within 10 mm and 0.05 rad (issue 31's box and prism)."""
+TRACKED = (HELD, _at_most("max_position_error_m", 0.005),
+           _at_most("max_orientation_error_rad", 0.03))
+"""A commanded path followed closely (issue 30's reversal, circle and tilt)."""
 
 ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
     "cylinder": PAPER,
@@ -61,36 +67,30 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
     "ellipsoid_wide": GENERAL,
     "cylinder_small": GENERAL,
     "cylinder_large": GENERAL,
+    # Commanded paths (issue 30) and objects with edges or from meshes (issue 31).
+    "reversal": TRACKED,
+    "circle_tilt": TRACKED,
+    "prism_hex": EDGED,
+    "bottle": GENERAL,
+    "egg": GENERAL,
 }
 """What ``drake-gait eval`` runs and judges by default: every row passes today."""
-
-EDGED = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
-         _at_most("max_orientation_error_rad", 0.05))
-"""Two turns of an object with edges within 10 mm and 0.05 rad (issue 31's box and prism)."""
-
-TRACKED = (HELD, _at_most("max_position_error_m", 0.005),
-           _at_most("max_orientation_error_rad", 0.03))
-"""A commanded path followed closely (issue 30's reversal, circle and tilt)."""
 
 ON_REQUEST: dict[str, tuple[Target, ...]] = {
     # The paper's controller as written (every extension off, §6.2's values) against the
     # paper's own targets: the baseline the extensions are measured against
     # (docs/extensions.md). It fails them, so it runs only when named.
     "cylinder_paper": PAPER,
-    # Commanded motions that the relocations cannot keep pace with yet (docs/design.md §5):
-    # a turn faster than the paper's falls behind. Named, they run and are judged.
-    "reversal": TRACKED,
+    # Commanded motions the relocations cannot keep pace with yet (docs/design.md §5): at
+    # 0.4 rad/s they fall behind, and a goal approached at 0.6 rad/s strays past 10 mm.
+    # Named, they run and are judged.
     "fast": (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
              _at_most("max_orientation_error_rad", 0.05)),
-    "circle_tilt": TRACKED,
     "goals": (HELD, _at_least("goals_reached", 20), ON_PATH),
-    # Objects with edges and from meshes (issue 31), the paper's "future work": a tactile
-    # normal that turns fast over an edge. Not all held yet (docs/design.md §5).
+    # Boxes (issue 31), the paper's "future work": a tactile normal that turns fast over an
+    # edge. Not held yet (docs/design.md §5).
     "box_rounded": EDGED,
     "box_sharp": GENERAL,
-    "prism_hex": EDGED,
-    "bottle": GENERAL,
-    "egg": GENERAL,
 }
 TARGETS = {**ACCEPTANCE, **ON_REQUEST}
 

@@ -409,9 +409,17 @@ class ForceQpConfig:
     τ = J_hᵀ f* + N(q) exactly. Off by default: with fast gaits (σ 0.006) 50 raised the mean
     hold of four noisy 35 s cylinder runs from 13 to 24 s, but with the default gaits it did not
     add a full turn (measured)."""
-    min_normal_force: float = checked(1.0, non_negative)
+    min_normal_force: float = checked(1.5, non_negative)
     """Squeeze margin: each holding fingertip pushes at least this hard (N); 0 is the paper's
-    QP exactly."""
+    QP exactly. A push starts before the impedance of (11) sees it: until the forces it asks
+    for arrive (~0.07 s), only the squeeze already there holds the contacts by friction. On an
+    object 50 % lighter than believed, which the QP holds near the margin, a 5 N push (twice
+    its weight) slid the fingers and tilted it 0.031 rad with 1 N, 0.013 rad with 1.5 N and
+    0.005 rad with 2 N (no gaits, tests/test_closed_loop.py); ``robust_light50``, the same push
+    while turning, at four push times: 0.041–0.047 rad with 1 N, 0.017–0.037 with 1.5 N. The
+    margin costs during a gait, where it binds on the holder opposite the gap: the large
+    cylinder's first gait stalls its turn longer, a lag of 0.035 rad with 1 N, 0.047 with 1.5 N
+    and 0.058 with 2 N (its target: 0.05; measured)."""
 
 
 @dc.dataclass

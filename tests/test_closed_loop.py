@@ -9,6 +9,7 @@ from drake_gait import SCENARIOS_DIR
 from drake_gait.hand import HandModel
 from drake_gait.metrics import (
     finished_gait_windows,
+    orientation_error,
     position_error,
     relocation_slides,
     unwrapped_yaw,
@@ -65,6 +66,20 @@ def test_a_2_n_push_for_5_s_is_resisted_and_undone(tmp_path):
     assert error[(t >= 5.7) & (t < 6.2)].max() < 2e-3
     assert error[(t >= 6.2) & (t < 7.0)].max() > moved  # and so did its end
     assert error[t >= 9.0].max() < 2e-3
+
+
+def test_a_push_of_twice_a_light_objects_weight_barely_tilts_it(tmp_path):
+    """A 5 N push on an object 50 % lighter than the controller believes (0.25 kg: twice its
+    weight), held without gaits. Until the impedance of (11) answers, the squeeze margin
+    (``force_qp.min_normal_force``) alone holds the contacts by friction: with 1.5 N the object
+    tilts 0.013 rad, with 1 N the fingers slip and it tilts 0.031 rad (measured)."""
+    log = _run(tmp_path, "cylinder.yaml", [
+        "controller.gaits=false", "task.yaw_rate=0", "task.duration=3.6", "object.mass=0.25",
+        "controller.object_mass=0.5", "disturbance=[{start: 2.5, end: 3.6, force: [0, -5, 0]}]"])
+    pushed = log["t"] >= 2.5
+    pose, desired = log["object_pose"][pushed], log["object_pose_desired"][pushed]
+    assert position_error(pose, desired).max() > 4e-3  # the push did move it
+    assert orientation_error(pose, desired).max() < 0.02
 
 
 def test_a_turn_the_hand_cannot_follow_stalls_and_stays(tmp_path):
