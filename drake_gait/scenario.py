@@ -414,7 +414,7 @@ class ForceQpConfig:
     QP exactly. A push starts before the impedance of (11) sees it: until the forces it asks
     for arrive (~0.07 s), only the squeeze already there holds the contacts by friction. On an
     object 50 % lighter than believed, which the QP holds near the margin, a 5 N push (twice
-    its weight) slid the fingers and tilted it 0.031 rad with 1 N, 0.013 rad with 1.5 N and
+    its weight) made the fingers slip, tilting it 0.031 rad with 1 N, 0.013 rad with 1.5 N and
     0.005 rad with 2 N (no gaits, tests/test_closed_loop.py); ``robust_light50``, the same push
     while turning, at four push times: 0.041–0.047 rad with 1 N, 0.017–0.037 with 1.5 N. The
     margin costs during a gait, where it binds on the holder opposite the gap: the large
