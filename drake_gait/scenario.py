@@ -374,10 +374,20 @@ class ImpedanceConfig:
     M^d)) of 0.87 for the paper's 0.5 kg object (§6.2's is 0.5): a push is taken in without
     overshoot."""
     I: list[float] = checked(  # noqa: E741 (the paper's I^d)
-        [600.0, 600.0, 600.0, 1.0, 1.0, 0.25], numbers(6), non_negative)
+        [600.0, 600.0, 600.0, 1.0, 1.0, 2.5], numbers(6), non_negative)
     """I^d of (11). §6.2 has 50 on the force rows; with 50 (and §6.2's K^d) this hand's lift still
     lagged 1.3 mm 3 s after it ended (cylinder, no gaits, measured). I^d / K^d = 1/s takes in a
-    mass error or a push's steady part within about a second (tests/test_closed_loop.py)."""
+    mass error or a push's steady part within about a second (tests/test_closed_loop.py).
+    Yaw's is ten times §6.2's 0.25 (I^d / K^d = 0.5/s): a turn meets a steady resistance the
+    force QP does not model, the soft fingertips rolling over the object and the gaiting
+    fingertip sliding against the turn with (9)'s f_des. On the large cylinder, holding with
+    four fingers, the fingertips' contact forces had a z torque of ~0.000 N·m where f* asked
+    0.047, and in its first gait the gaiting fingertip's friction took −0.03 N·m more; with
+    0.25 the proportional term, saturated at ``error_limit``, could not cover both and the yaw
+    lagged 0.047 rad (2.3 s). With 2.5 the integral carries the resistance: 0.013 rad over the
+    first 8 s (the paper's cylinder 0.006 against 0.008, the sphere 0.008 against 0.011, the
+    wide ellipsoid 0.008 against 0.011; 1.0: 0.017, 0.007, 0.010, 0.009; 5.0 little more:
+    0.012 on the large cylinder; measured)."""
     integral_limit: list[float] = checked(
         [5.0, 5.0, 5.0, 0.05, 0.05, 0.05], numbers(6), non_negative)
     """Anti-windup: |I^d ∫e| is clamped per component (N, N·m). Larger limits let the integral
@@ -417,9 +427,11 @@ class ForceQpConfig:
     its weight) made the fingers slip, tilting it 0.031 rad with 1 N, 0.013 rad with 1.5 N and
     0.005 rad with 2 N (no gaits, tests/test_closed_loop.py); ``robust_light50``, the same push
     while turning, at four push times: 0.041–0.047 rad with 1 N, 0.017–0.037 with 1.5 N. The
-    margin costs during a gait, where it binds on the holder opposite the gap: the large
-    cylinder's first gait stalls its turn longer, a lag of 0.035 rad with 1 N, 0.047 with 1.5 N
-    and 0.058 with 2 N (its target: 0.05; measured)."""
+    margin bound during the large cylinder's first gait on the holder opposite the gap, and with
+    §6.2's yaw I^d the turn stalled there longer the higher it was: a lag of 0.035 rad with 1 N,
+    0.047 with 1.5 N, 0.058 with 2 N. With today's yaw I^d (``ImpedanceConfig.I``) the stall is
+    gone and the margin costs it nothing: 0.013 rad over the first 8 s with 1.5 N, 0.0135 with
+    2 N (measured; 2 N is not measured on the other rows)."""
 
 
 @dc.dataclass

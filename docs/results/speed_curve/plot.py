@@ -1,5 +1,5 @@
 """The speed curve (docs/results/README.md): the paper's cylinder under the headline campaign's
-tracker noise, commanded to turn at 0.1-0.8 rad/s, three noise seeds each, 66 s. Reruns:
+tracker noise, commanded to turn at 0.1-0.8 rad/s, five noise seeds each, 66 s. Reruns:
 ``drake-gait sweep speed_curve --out out/speed_curve``, then ``python
 docs/results/speed_curve/plot.py out/speed_curve/results.csv`` (it copies the rows here and
 writes speed.png here)."""
