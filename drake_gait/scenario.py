@@ -379,10 +379,11 @@ class ImpedanceConfig:
     lagged 1.3 mm 3 s after it ended (cylinder, no gaits, measured). I^d / K^d = 1/s takes in a
     mass error or a push's steady part within about a second (tests/test_closed_loop.py).
     Yaw's is ten times §6.2's 0.25 (I^d / K^d = 0.5/s): a turn meets a steady resistance the
-    force QP does not model, the soft fingertips rolling over the object and the gaiting
-    fingertip sliding against the turn with (9)'s f_des. On the large cylinder, holding with
-    four fingers, the fingertips' contact forces had a z torque of ~0.000 N·m where f* asked
-    0.047, and in its first gait the gaiting fingertip's friction took −0.03 N·m more; with
+    point-contact force QP does not model, the torsional friction of the soft fingertips'
+    contact patches and the gaiting fingertip sliding against the turn with (9)'s f_des. On
+    the large cylinder, holding with four fingers, each patch carried ~0.013 N·m about its
+    normal, the contact forces' z torque was ~0.000 N·m where f* asked 0.047, and in its first
+    gait the gaiting fingertip's friction took −0.03 N·m more; with
     0.25 the proportional term, saturated at ``error_limit``, could not cover both and the yaw
     lagged 0.047 rad (2.3 s). With 2.5 the integral carries the resistance: 0.013 rad over the
     first 8 s (the paper's cylinder 0.006 against 0.008, the sphere 0.008 against 0.011, the
