@@ -174,12 +174,11 @@ def test_gains_are_the_configs():
         np.testing.assert_array_equal(getattr(gains, name), getattr(config, name))
     # The scenario's gains depart from §6.2 where ImpedanceConfig.K, B, I document it: the force
     # rows (a damping ratio B / (2 sqrt(K M^d)) of 0.87 for a 0.5 kg object) and yaw's K^d and
-    # B^d, twice the paper's; roll, pitch and the torque rows of I^d are the paper's.
+    # B^d, twice the paper's, and yaw's I^d, ten times; roll and pitch are the paper's.
     defaults, paper = ImpedanceGains(ImpedanceConfig()), ImpedanceGains(PAPER)
-    for name in ("K", "B"):
+    for name, factor in (("K", 2.0), ("B", 2.0), ("I", 10.0)):
         np.testing.assert_array_equal(getattr(defaults, name)[3:5], getattr(paper, name)[3:5])
-        assert getattr(defaults, name)[5] == 2.0 * getattr(paper, name)[5]
-    np.testing.assert_array_equal(defaults.I[3:], paper.I[3:])
+        assert getattr(defaults, name)[5] == factor * getattr(paper, name)[5]
     np.testing.assert_allclose(defaults.B[:3] / (2.0 * np.sqrt(defaults.K[:3] * MASS)), 0.87,
                                atol=0.005)
 
