@@ -37,7 +37,9 @@ def main(results: Path) -> None:
              ylim=(0, 1.1))
     for ax in (ax_s, ax_r):
         ax.grid(alpha=0.3)
-    fig.suptitle("Speed curve: the paper's cylinder, tracker noise 1 mm / 0.01 rad, 3 seeds")
+    counts = sorted({len(by_rate[w]) for w in rates})
+    seeds = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}–{counts[-1]}"
+    fig.suptitle(f"Speed curve: the paper's cylinder, tracker noise 1 mm / 0.01 rad, {seeds} seeds")
     fig.tight_layout()
     fig.savefig(HERE / "speed.png", dpi=110)
 
