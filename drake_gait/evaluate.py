@@ -45,9 +45,10 @@ PAPER = (HELD, _at_least("rotation_rad", TWO_TURNS), _at_most("max_position_erro
 ROBUST = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
           _at_most("max_orientation_error_rad", 0.04))
 GENERAL = (HELD, _at_least("rotation_rad", 2 * math.pi), ON_PATH)
-EDGED = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
-         _at_most("max_orientation_error_rad", 0.05))
-"""Two turns of an object with edges within 10 mm and 0.05 rad (issue 31's box and prism)."""
+TWO_TURNS_TRACKED = (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
+                     _at_most("max_orientation_error_rad", 0.05))
+"""Two turns within 10 mm and 0.05 rad: issue 30's turn at twice the paper's speed, issue 31's
+box and prism."""
 TRACKED = (HELD, _at_most("max_position_error_m", 0.005),
            _at_most("max_orientation_error_rad", 0.03))
 """A commanded path followed closely (issue 30's reversal, circle and tilt)."""
@@ -70,7 +71,7 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
     # Commanded paths (issue 30) and objects with edges or from meshes (issue 31).
     "reversal": TRACKED,
     "circle_tilt": TRACKED,
-    "prism_hex": EDGED,
+    "prism_hex": TWO_TURNS_TRACKED,
     "bottle": GENERAL,
     "egg": GENERAL,
 }
@@ -84,12 +85,11 @@ ON_REQUEST: dict[str, tuple[Target, ...]] = {
     # Commanded motions the relocations cannot keep pace with yet (docs/design.md §5): at
     # 0.4 rad/s they fall behind, and a goal approached at 0.6 rad/s strays past 10 mm.
     # Named, they run and are judged.
-    "fast": (HELD, _at_least("rotation_rad", TWO_TURNS), ON_PATH,
-             _at_most("max_orientation_error_rad", 0.05)),
+    "fast": TWO_TURNS_TRACKED,
     "goals": (HELD, _at_least("goals_reached", 20), ON_PATH),
     # Boxes (issue 31), the paper's "future work": a tactile normal that turns fast over an
     # edge. Not held yet (docs/design.md §5).
-    "box_rounded": EDGED,
+    "box_rounded": TWO_TURNS_TRACKED,
     "box_sharp": GENERAL,
 }
 TARGETS = {**ACCEPTANCE, **ON_REQUEST}

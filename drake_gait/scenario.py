@@ -383,12 +383,12 @@ class ImpedanceConfig:
     contact patches and the gaiting fingertip sliding against the turn with (9)'s f_des. On
     the large cylinder, holding with four fingers, each patch carried ~0.013 N·m about its
     normal, the contact forces' z torque was ~0.000 N·m where f* asked 0.047, and in its first
-    gait the gaiting fingertip's friction took −0.03 N·m more; with
-    0.25 the proportional term, saturated at ``error_limit``, could not cover both and the yaw
-    lagged 0.047 rad (2.3 s). With 2.5 the integral carries the resistance: 0.013 rad over the
-    first 8 s (the paper's cylinder 0.006 against 0.008, the sphere 0.008 against 0.011, the
-    wide ellipsoid 0.008 against 0.011; 1.0: 0.017, 0.007, 0.010, 0.009; 5.0 little more:
-    0.012 on the large cylinder; measured)."""
+    gait the gaiting fingertip's friction took −0.03 N·m more; with 0.25 the proportional term,
+    saturated at ``error_limit``, could not cover both and the yaw lagged 0.047 rad (2.3 s).
+    With 2.5 the integral carries the resistance: 0.013 rad over the first 8 s (the paper's
+    cylinder 0.006 against 0.008, the sphere 0.008 against 0.011, the wide ellipsoid 0.008
+    against 0.011; 1.0: 0.017, 0.007, 0.010, 0.009; 5.0 little more: 0.012 on the large
+    cylinder; measured)."""
     integral_limit: list[float] = checked(
         [5.0, 5.0, 5.0, 0.05, 0.05, 0.05], numbers(6), non_negative)
     """Anti-windup: |I^d ∫e| is clamped per component (N, N·m). Larger limits let the integral

@@ -101,9 +101,8 @@ def test_a_relocation_does_not_stall_a_large_objects_turn(tmp_path):
     """The large cylinder (r 4.5 cm, 0.8 kg believed 0.5) through its first gait (~1.9–2.3 s):
     the turn meets a resistance the force QP does not model (the torsional friction of the
     fingertips' contact patches, the gaiting one sliding against it), which the yaw row's
-    integral of (11) carries.
-    With §6.2's yaw I^d the proportional term alone could not, and the yaw lagged 0.047 rad;
-    with the default, 0.013 (measured)."""
+    integral of (11) carries. With §6.2's yaw I^d the proportional term alone could not, and
+    the yaw lagged 0.047 rad; with the default, 0.013 (measured)."""
     log = _run(tmp_path, "cylinder_large.yaml", ["task.duration=3.0"])
     assert finished_gait_windows(log["breaking_finger"]), "no relocation finished in 3 s"
     lifted = log["t"] >= 1.0
