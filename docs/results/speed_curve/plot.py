@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = Path(__file__).parent
+TRACKED = 0.05
+"""rad: the orientation error within which a trial counts as tracked (issue 30's fast target)."""
 
 
 def main(results: Path) -> None:
@@ -26,9 +28,16 @@ def main(results: Path) -> None:
     by_rate = {w: [r for r in rows if float(r["task.yaw_rate"]) == w] for w in rates}
     fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(9, 3.2))
     ax_s.plot(rates, [sum(r["success"] == "True" for r in by_rate[w]) / len(by_rate[w])
-                      for w in rates], "o-")
-    ax_s.set(xlabel="commanded yaw rate (rad/s)", ylabel="success (held, a turn, ≤ 10 mm)",
+                      for w in rates], "o-", label="success: held, a turn, ≤ 10 mm")
+    # The success rule does not judge the orientation: a turn that lags its command by π but
+    # stays within 10 mm counts. Beside it, the trials that also kept within TRACKED rad.
+    ax_s.plot(rates, [sum(r["success"] == "True"
+                          and float(r["max_orientation_error_rad"]) <= TRACKED
+                          for r in by_rate[w]) / len(by_rate[w]) for w in rates],
+              "s--", label=f"and within {TRACKED} rad of the command")
+    ax_s.set(xlabel="commanded yaw rate (rad/s)", ylabel="fraction of trials",
              ylim=(-0.05, 1.05))
+    ax_s.legend(fontsize=8, loc="center left")
     for w in rates:  # each trial: how much of the commanded turn it made
         made = [float(r["rotation_rad"]) / (66.0 * w) for r in by_rate[w]]
         ax_r.plot([w] * len(made), made, "o", color="tab:blue", alpha=0.6)
