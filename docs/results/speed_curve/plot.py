@@ -5,6 +5,7 @@ docs/results/speed_curve/plot.py out/speed_curve/results.csv`` (it copies the ro
 writes speed.png here)."""
 
 import csv
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -27,14 +28,17 @@ def main(results: Path) -> None:
     rates = sorted({float(r["task.yaw_rate"]) for r in rows})
     by_rate = {w: [r for r in rows if float(r["task.yaw_rate"]) == w] for w in rates}
     fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(9, 3.2))
-    ax_s.plot(rates, [sum(r["success"] == "True" for r in by_rate[w]) / len(by_rate[w])
-                      for w in rates], "o-", label="success: held, a turn, ≤ 10 mm")
+
+    def share(w: float, within: float = math.inf) -> float:
+        """The fraction of rate w's trials that succeed within ``within`` rad of the command."""
+        return sum(r["success"] == "True" and float(r["max_orientation_error_rad"]) <= within
+                   for r in by_rate[w]) / len(by_rate[w])
+
+    ax_s.plot(rates, [share(w) for w in rates], "o-", label="success: held, a turn, ≤ 10 mm")
     # The success rule does not judge the orientation: a turn that lags its command by π but
     # stays within 10 mm counts. Beside it, the trials that also kept within TRACKED rad.
-    ax_s.plot(rates, [sum(r["success"] == "True"
-                          and float(r["max_orientation_error_rad"]) <= TRACKED
-                          for r in by_rate[w]) / len(by_rate[w]) for w in rates],
-              "s--", label=f"and within {TRACKED} rad of the command")
+    ax_s.plot(rates, [share(w, TRACKED) for w in rates], "s--",
+              label=f"and within {TRACKED} rad of the command")
     ax_s.set(xlabel="commanded yaw rate (rad/s)", ylabel="fraction of trials",
              ylim=(-0.05, 1.05))
     ax_s.legend(fontsize=8, loc="center left")
