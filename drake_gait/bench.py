@@ -139,7 +139,8 @@ def micro_benchmarks(n: int = 2000) -> dict:
     s = finger_slice(0)
     J = hand.jacobian(0, p_TC[:3])
     weights, bounds = config.quality, config.gait_lp
-    p_aim = quality.turned_back(p_W[1:], p_W.mean(axis=0), omega, weights.turn_lead_time)
+    p_aim = quality.turned_back(p_W[1:], p_W.mean(axis=0), omega, weights.turn_lead_time,
+                                weights.turn_lead_limit)
     g = quality.quality_rate_gradient(
         p_aim, p_W[0], J, q[s], hand.q_min[s], hand.q_max[s],
         quality.default_q_thres(hand.q_min[s], hand.q_max[s]), weights.w1, weights.w2)

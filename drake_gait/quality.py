@@ -239,16 +239,18 @@ def object_grasp_quality_gradient(p_static, p_free) -> np.ndarray:
     return np.array(_object_grasp_quality_gradient(triangle, _vector(p_free)))
 
 
-def turned_back(points, centre, omega, lead_time: float) -> np.ndarray:
+def turned_back(points, centre, omega, lead_time: float,
+                max_angle: float = math.inf) -> np.ndarray:
     """``points`` (n, 3) rotated about the axis through ``centre`` along ``omega`` (rad/s) by
-    −|omega|·lead_time: where points that turn with that angular velocity were ``lead_time``
-    seconds ago (Rodrigues' formula). A zero rate or lead returns them unchanged."""
+    −min(|omega|·lead_time, max_angle): where points that turn with that angular velocity were
+    ``lead_time`` seconds ago, but at most ``max_angle`` (rad) back (Rodrigues' formula). A
+    zero rate or lead returns them unchanged."""
     wx, wy, wz = _vector(omega)
     rate = math.sqrt(wx * wx + wy * wy + wz * wz)
     if rate == 0.0 or lead_time == 0.0:
         return np.asarray(points, dtype=float)
     kx, ky, kz = wx / rate, wy / rate, wz / rate
-    angle = -rate * lead_time
+    angle = -min(rate * lead_time, max_angle)
     c, s = math.cos(angle), math.sin(angle)
     t = 1.0 - c
     # R = c I + s [k]x + (1 - c) k kᵀ, applied to the rows of points - centre.

@@ -229,18 +229,23 @@ class QualityConfig:
     against 96 (2 gained, none lost) — measured."""
     min_gait_time: float = checked(0.1, non_negative)
     """Hysteresis: a gait lasts at least this long (s) before it may end..."""
-    min_hold_time: float = checked(0.2, non_negative)
-    """...and the four fingers hold at least this long (s) before the next gait starts."""
+    min_hold_time: float = checked(0.1, non_negative)
+    """...and the four fingers hold at least this long (s) before the next gait starts. Above
+    ~0.3 rad/s the gaits run back to back, and each hold (with ``release_time``) is a share of
+    the cycle that paces the turn: at 0.4 rad/s (``fast``, with ``turn_lead_limit``) the
+    cylinder turned its 13.2 rad within 1.5 mm / 0.008 rad with 0.1 s and 0.05 s, and fell
+    2.8 rad behind with 0.2 s and 0.1 s (measured)."""
     max_gait_time: float = checked(2.5, non_negative)
     """A gait ends after this long (s) even while the LP still finds Q̇ > δ, once its finger is
     back in contact (an extension: see GraspQualityAnalyzer). Most gaits end sooner, on Q̇ < δ."""
-    release_time: float = checked(0.1, non_negative)
+    release_time: float = checked(0.05, non_negative)
     """Extension of §3's gait start (s): for this long before the breaking finger lifts off, the
     other three take its load over, its normal force capped at a share falling linearly to 0
     (GraspQualityAnalyzer, RELEASE); 0 is the paper's abrupt break. With 0.1 s, 95 % of the
     gaits started with at most 2 N on their finger (4 % without), and the object slipped back
     by more than 0.1 rad in the first 0.15 s of 1.6 % of the gaits, against 2.2 % (the headline
-    campaign, with ``turn_lead_time``)."""
+    campaign, with ``turn_lead_time``). 0.05 s, with ``min_hold_time`` 0.1 s, lets the gaits
+    keep pace at 0.4 rad/s (see there)."""
     max_normal_gap: float = checked(3.4, non_negative)
     """Extension of §3's choice of I_b (rad): only a finger whose three remaining contacts have
     a :func:`drake_gait.quality.normal_gap` of at most this many radians may break contact; 0
@@ -259,6 +264,20 @@ class QualityConfig:
     instead of 11 %, and 20 % of the held trials ended more than 0.1 rad off the command
     instead of 34 % (the first 66 headline trials; 0.4 and 1.0 rad held the paper's cylinder
     less long than 0.7 — measured)."""
+    turn_lead_limit: float = checked(0.5, positive)
+    """The most (rad) ``turn_lead_time`` turns the partners back: the lead is
+    min(|ω| · turn_lead_time, turn_lead_limit), ω the commanded angular velocity (a large value
+    is no limit). The carry a lead must make up for is the turn between two relocations of one
+    finger: it grows with the rate only while the gaits have rests between them; once they run
+    back to back (above ~0.3 rad/s) it stops growing, and a lead that still grows sends every
+    relocation up to the rear neighbour's ``gait_lp.finger_clearance``. At 0.4 rad/s (``fast``,
+    33 s) with a lead of 1.4 rad (3.5 s) or 0.7 rad the relocations ended at the clearance, the
+    hand stretched towards its limits gait by gait and the cylinder lagged 1.6 / 0.8 rad by
+    the end; with 0.4 or 0.5 rad each relocation ended short of its neighbour (14 mm median),
+    every gait began mid-range (J3 ~48°) and it turned its 13.2 rad within 1.5 mm / 0.008 rad
+    (0.6 rad: 0.42 rad behind). At 0.2 rad/s the lead is then 0.5 rad instead of 0.7: the
+    paper's cylinder turned its 13.2 rad within 1.4 mm / 0.006 rad either way — measured,
+    CHANGELOG.md."""
     gait_rest: int = checked(0, within(0, 3))
     """Extension of §3's choice of I_b: a finger that relocated in one of the last
     ``gait_rest`` gaits is not chosen again (0 is the paper's rule; at most 3). Off by default:

@@ -220,6 +220,17 @@ def test_turned_back_undoes_the_turn_about_any_axis():
     np.testing.assert_allclose(turned_back(got, centre, -omega, 1.3), points, atol=1e-12)
 
 
+def test_turned_back_stops_at_its_angle_limit():
+    """0.4 rad/s for 3.5 s would be 1.4 rad back; the limit 0.5 rad turns them back 0.5 rad
+    (as 0.2 rad/s for 2.5 s would), and a lead under the limit is untouched by it."""
+    centre = np.array([0.0, 0.0, 1.0])
+    points = centre + np.array([[0.1, 0.0, 0.0], [0.0, 0.3, 0.2]])
+    np.testing.assert_allclose(turned_back(points, centre, [0.0, 0.0, 0.4], 3.5, 0.5),
+                               turned_back(points, centre, [0.0, 0.0, 0.2], 2.5), atol=1e-15)
+    np.testing.assert_array_equal(turned_back(points, centre, [0.0, 0.0, 0.1], 3.5, 0.5),
+                                  turned_back(points, centre, [0.0, 0.0, 0.1], 3.5))
+
+
 def test_turned_back_without_turn_or_lead_is_the_identity():
     points = np.arange(9.0).reshape(3, 3)
     np.testing.assert_array_equal(turned_back(points, np.zeros(3), np.zeros(3), 3.5), points)

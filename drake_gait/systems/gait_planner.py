@@ -73,7 +73,8 @@ class FingerGaitPlanner(LeafSystem):
       points as the static ones and p_free the fingertip's contact point (sphere centre when
       not in contact), as in ``GraspQualityAnalyzer``; with ``quality_config.turn_lead_time``
       > 0 (an extension) the static ones as they were that long ago, had they turned with the
-      desired angular velocity (``quality.turned_back`` about the four contacts' centroid);
+      desired angular velocity (``quality.turned_back`` about the four contacts' centroid),
+      but by at most ``quality_config.turn_lead_limit`` (rad);
     - n_Ib: the tactile normal when in contact, else the unit vector from the fingertip centre
       towards the centroid of the other three contact points — inferred from the hand alone;
     - LP (8) with a = Jᵀ n_Ib, (8b) |q̇| <= qdot_max, (8d) |q̇ − q̇_prev|∞ <= σ, where
@@ -248,7 +249,8 @@ class FingerGaitPlanner(LeafSystem):
         if weights.turn_lead_time > 0.0:
             omega = self._V_WOd.Eval(context).rotational()
             centre = p_W.sum(axis=0) * (1.0 / N_FINGERS)  # np.mean costs ~3 µs more
-            p_aim = quality.turned_back(p_static, centre, omega, weights.turn_lead_time)
+            p_aim = quality.turned_back(p_static, centre, omega, weights.turn_lead_time,
+                                        weights.turn_lead_limit)
         g = quality.quality_rate_gradient(
             p_aim, p_W[k], J, q[s], q_min, q_max, self._q_thres[k], weights.w1, weights.w2)
         if touching:
