@@ -71,6 +71,8 @@ ACCEPTANCE: dict[str, tuple[Target, ...]] = {  # built-in scenarios' names
     # Commanded paths (issue 30) and objects with edges or from meshes (issue 31).
     "reversal": TRACKED,
     "circle_tilt": TRACKED,
+    "fast": TWO_TURNS_TRACKED,
+    "goals": (HELD, _at_least("goals_reached", 20), ON_PATH),
     "prism_hex": TWO_TURNS_TRACKED,
     "bottle": GENERAL,
     "egg": GENERAL,
@@ -82,11 +84,6 @@ ON_REQUEST: dict[str, tuple[Target, ...]] = {
     # paper's own targets: the baseline the extensions are measured against
     # (docs/extensions.md). It fails them, so it runs only when named.
     "cylinder_paper": PAPER,
-    # Commanded motions the relocations cannot keep pace with yet (docs/design.md §5): at
-    # 0.4 rad/s they fall behind, and a goal approached at 0.6 rad/s strays past 10 mm.
-    # Named, they run and are judged.
-    "fast": TWO_TURNS_TRACKED,
-    "goals": (HELD, _at_least("goals_reached", 20), ON_PATH),
     # Boxes (issue 31), the paper's "future work": a tactile normal that turns fast over an
     # edge. Not held yet (docs/design.md §5).
     "box_rounded": TWO_TURNS_TRACKED,
