@@ -2,6 +2,8 @@
 simulation: the manipulation controller's integral term and push recovery (without gaits), and
 one finger gait from its start to the finger re-joining the grasp."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -141,7 +143,11 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     assert np.median(f[:, k]) < 2 * CONFIG.gait_law.normal_force
     assert np.mean(f[:, k] > 0.0) > 0.9  # on the surface, not lifted off it
     assert f[:, others].min() > 0.5
-    assert np.mean(log["quality_rate"][start : end + 1] > 0.0) > 0.95  # the paper's Fig. 8
+    # The paper's Fig. 8, up to the gait's end: a gait ends once Q̇ has stayed below its stop
+    # threshold for stop_window, so those last samples are Q̇ ≤ 0 by construction (2 of the
+    # first gait's 33 with the lead limited to 0.5 rad).
+    window = math.ceil(CONFIG.quality.stop_window / (log["t"][1] - log["t"][0]) - 1e-9)
+    assert np.mean(log["quality_rate"][start : end + 1 - window] > 0.0) > 0.95
     slide = relocation_slides(log["q"], log["object_pose"], log["breaking_finger"],
                               HandModel().fingertip_positions_at)[0]
     assert slide < -np.radians(10.0)

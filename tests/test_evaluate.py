@@ -9,7 +9,7 @@ from drake_gait.scenario import builtin_names
 
 GOOD = {"dropped": False, "rotation_rad": 4.2 * math.pi, "max_position_error_m": 0.004,
         "max_orientation_error_rad": 0.015, "gait_count": 12, "gait_quality_rate_positive": 0.97,
-        "realtime_factor": 2.1, "max_yaw_rad": 13.5}
+        "realtime_factor": 2.1, "max_yaw_rad": 13.5, "goals_reached": 20}
 
 
 def _verdicts(targets, metrics):

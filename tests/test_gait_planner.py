@@ -79,7 +79,8 @@ def _finger_terms(hand, q, p_TC, k, cfg, in_contact=True, n_W=None, omega=(0.0, 
     p_W = np.array(p_W)
     J = hand.jacobian(k, p_TC[3 * k : 3 * k + 3] if in_contact else np.zeros(3))
     p_aim = quality.turned_back(
-        np.delete(p_W, k, axis=0), p_W.mean(axis=0), omega, cfg.quality.turn_lead_time)
+        np.delete(p_W, k, axis=0), p_W.mean(axis=0), omega, cfg.quality.turn_lead_time,
+        cfg.quality.turn_lead_limit)
     g = quality.quality_rate_gradient(
         p_aim,
         p_W[k],
@@ -184,7 +185,8 @@ def test_quality_rate_is_g_dot_qdot_des_and_positive(hand, p_TC):
 
 def test_turn_lead_aims_between_where_the_partners_were(hand, p_TC):
     """With a desired turn, g is eq. (7)'s gradient at the holding contacts turned back by
-    ω · turn_lead_time about the contacts' centroid; without one, at the contacts themselves."""
+    min(ω · turn_lead_time, turn_lead_limit) about the contacts' centroid (0.2 rad/s for 3.5 s
+    is past the limit); without one, at the contacts themselves."""
     omega = np.array([0.0, 0.0, 0.2])
     dut, context, cfg = _make(hand, p_TC)
     dut.GetInputPort("V_WOd").FixValue(context, SpatialVelocity(w=omega, v=np.zeros(3)))
