@@ -272,10 +272,10 @@ class QualityConfig:
     back to back (above ~0.3 rad/s) it stops growing, and a lead that still grows sends every
     relocation up to the rear neighbour's ``gait_lp.finger_clearance``. At 0.4 rad/s (``fast``,
     33 s) with a lead of 1.4 rad (3.5 s) or 0.7 rad the relocations ended at the clearance, the
-    hand stretched towards its limits gait by gait and the cylinder lagged 1.6 / 0.8 rad by
-    the end; with 0.4 or 0.5 rad each relocation ended short of its neighbour (14 mm median),
+    hand stretched towards its limits gait by gait and the cylinder lagged by up to 1.8 / 0.8
+    rad; with 0.4 or 0.5 rad each relocation ended short of its neighbour (14 mm median),
     every gait began mid-range (J3 ~48°) and it turned its 13.2 rad within 1.5 mm / 0.008 rad
-    (0.6 rad: 0.42 rad behind). At 0.2 rad/s the lead is then 0.5 rad instead of 0.7: the
+    (0.6 rad: up to 0.42 rad behind). At 0.2 rad/s the lead is then 0.5 rad instead of 0.7: the
     paper's cylinder turned its 13.2 rad within 1.4 mm / 0.006 rad either way — measured,
     CHANGELOG.md."""
     gait_rest: int = checked(0, within(0, 3))

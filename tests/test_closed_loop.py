@@ -144,8 +144,8 @@ def test_the_free_finger_slides_back_in_light_contact_while_three_hold(gait_run)
     assert np.mean(f[:, k] > 0.0) > 0.9  # on the surface, not lifted off it
     assert f[:, others].min() > 0.5
     # The paper's Fig. 8, up to the gait's end: a gait ends once Q̇ has stayed below its stop
-    # threshold for stop_window, so those last samples are Q̇ ≤ 0 by construction (2 of the
-    # first gait's 33 with the lead limited to 0.5 rad).
+    # threshold for stop_window, so those last samples are below it by construction (2 of the
+    # first gait's 33 with the lead limited to 0.5 rad, both Q̇ < 0 as the finger brakes).
     window = math.ceil(CONFIG.quality.stop_window / (log["t"][1] - log["t"][0]) - 1e-9)
     assert np.mean(log["quality_rate"][start : end + 1 - window] > 0.0) > 0.95
     slide = relocation_slides(log["q"], log["object_pose"], log["breaking_finger"],
