@@ -8,7 +8,7 @@ the hand's encoders, the tactile readings and the tracked pose only; its model o
 its own HandModel.
 
 ``build_hold_diagram`` instead holds the hand with Drake's implicit joint PD fed by
-GraspHoldReference (no Python in the loop): the plant-only baseline of the benchmark.
+a Drake TrajectorySource (no Python per plant step): the plant-only baseline of the benchmark.
 """
 
 import dataclasses as dc
@@ -25,7 +25,7 @@ from drake_gait.hand import HandModel
 from drake_gait.scenario import Scenario
 from drake_gait.sim.actuator import ActuatorModel
 from drake_gait.sim.disturbance import ObjectDisturbance
-from drake_gait.sim.grasp_hold import HOLD_SQUEEZE, HOLD_STIFFNESS, GraspHoldReference
+from drake_gait.sim.grasp_hold import HOLD_SQUEEZE, HOLD_STIFFNESS, hold_reference
 from drake_gait.sim.object_tracker import ObjectTracker
 from drake_gait.sim.tactile import TactileSensorArray
 from drake_gait.sim.world import World, add_world, fingertip_targets, solve_fingertip_ik
@@ -201,7 +201,7 @@ def _wire_hold(builder, scenario, world, desired, logged):
                            world.q0)
         for X in (world.X_WO0, X_WO1)
     )
-    hold = builder.AddSystem(GraspHoldReference(q_rest, q_lifted, scenario.task.lift_duration))
+    hold = builder.AddSystem(hold_reference(q_rest, q_lifted, scenario.task.lift_duration))
     builder.Connect(hold.get_output_port(), plant.get_desired_state_input_port(world.hand))
     zero = builder.AddSystem(ConstantVectorSource([0.0] * plant.num_actuators(world.hand)))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(world.hand))

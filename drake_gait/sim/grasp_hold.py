@@ -1,16 +1,17 @@
-"""GraspHoldReference: the interim joint-space grasp-and-hold controller.
+"""The interim joint-space grasp-and-hold: the plant-only baseline of ``drake-gait bench``.
 
-It stands in for the paper's controller until the gait planner and the manipulation controller
-are wired: the hand's actuators run Drake's implicit (SAP) joint PD, and this system feeds them
-a posture that squeezes the object, lifted along the task's quintic profile. It neither rotates
-the object nor reads anything at run time; its two postures come from the sim side's initial
-grasp, so it is a baseline, not the paper's controller.
+The hand's actuators run Drake's implicit (SAP) joint PD towards a posture that squeezes the
+object, lifted along the task's quintic profile. It neither rotates the object nor reads
+anything at run time; its two postures come from the sim side's initial grasp, so it is a
+baseline, not the paper's controller. Its reference is a Drake ``TrajectorySource`` (C++):
+the baseline runs no Python per plant step, so the benchmark's ratio charges the controller
+with all of the Python it adds.
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
-
-from drake_gait.systems.desired_motion import lift_profile
+from pydrake.polynomial import Polynomial
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 HOLD_SQUEEZE = 0.006
 """How deep inside the surface the hold posture's fingertip targets lie (m)."""
@@ -19,23 +20,17 @@ HOLD_STIFFNESS = 5.0
 not the scenario's: no scenario runs it, only the benchmark (``diagram.build_hold_diagram``)."""
 
 
-class GraspHoldReference(LeafSystem):
-    """Desired hand state [q_d, v_d] blending the resting and the lifted squeeze postures.
-
-    .. pydrake_system::
-
-        name: GraspHoldReference
-        output_ports:
-        - desired_state
-    """
-
-    def __init__(self, q_rest: np.ndarray, q_lifted: np.ndarray, lift_duration: float):
-        super().__init__()
-        self._q_rest = np.asarray(q_rest, float)
-        self._dq = np.asarray(q_lifted, float) - self._q_rest
-        self._duration = lift_duration
-        self.DeclareVectorOutputPort("desired_state", 2 * len(q_rest), self._calc)
-
-    def _calc(self, context, output):
-        s, sd, _ = lift_profile(context.get_time(), 1.0, self._duration)
-        output.SetFromVector(np.concatenate([self._q_rest + s * self._dq, sd * self._dq]))
+def hold_reference(q_rest: np.ndarray, q_lifted: np.ndarray, lift_duration: float
+                   ) -> TrajectorySource:
+    """Desired hand state [q_d, v_d]: from ``q_rest`` to ``q_lifted`` by the lift's quintic
+    s(t) = 10τ³ − 15τ⁴ + 6τ⁵, τ = t / ``lift_duration`` (``desired_motion.lift_profile``), then
+    held at ``q_lifted``; v_d is its derivative."""
+    q_rest = np.asarray(q_rest, float)
+    dq = np.asarray(q_lifted, float) - q_rest
+    T = float(lift_duration)
+    lift = np.array([[Polynomial([q0, 0.0, 0.0, 10.0 * d / T**3, -15.0 * d / T**4,
+                                  6.0 * d / T**5])] for q0, d in zip(q_rest, dq)])
+    held = np.array([[Polynomial([q0 + d])] for q0, d in zip(q_rest, dq)])
+    # The last piece is evaluated beyond its end too: a constant.
+    path = PiecewisePolynomial([lift, held], [0.0, T, T + 1.0])
+    return TrajectorySource(path, output_derivative_order=1)
