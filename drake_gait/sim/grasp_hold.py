@@ -13,6 +13,8 @@ from pydrake.polynomial import Polynomial
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_gait.systems.desired_motion import QUINTIC
+
 HOLD_SQUEEZE = 0.006
 """How deep inside the surface the hold posture's fingertip targets lie (m)."""
 HOLD_STIFFNESS = 5.0
@@ -23,13 +25,14 @@ not the scenario's: no scenario runs it, only the benchmark (``diagram.build_hol
 def hold_reference(q_rest: np.ndarray, q_lifted: np.ndarray, lift_duration: float
                    ) -> TrajectorySource:
     """Desired hand state [q_d, v_d]: from ``q_rest`` to ``q_lifted`` by the lift's quintic
-    s(t) = 10τ³ − 15τ⁴ + 6τ⁵, τ = t / ``lift_duration`` (``desired_motion.lift_profile``), then
+    s(τ) (``desired_motion.QUINTIC``), τ = t / ``lift_duration``, then
     held at ``q_lifted``; v_d is its derivative."""
     q_rest = np.asarray(q_rest, float)
     dq = np.asarray(q_lifted, float) - q_rest
     T = float(lift_duration)
-    lift = np.array([[Polynomial([q0, 0.0, 0.0, 10.0 * d / T**3, -15.0 * d / T**4,
-                                  6.0 * d / T**5])] for q0, d in zip(q_rest, dq)])
+    a3, a4, a5 = QUINTIC
+    lift = np.array([[Polynomial([q0, 0.0, 0.0, a3 * d / T**3, a4 * d / T**4, a5 * d / T**5])]
+                     for q0, d in zip(q_rest, dq)])
     held = np.array([[Polynomial([q0 + d])] for q0, d in zip(q_rest, dq)])
     # The last piece is evaluated beyond its end too: a constant.
     path = PiecewisePolynomial([lift, held], [0.0, T, T + 1.0])

@@ -32,13 +32,21 @@ MAX_TILT = 0.2
 """rad: the most roll or pitch a waypoint path may ask for (the hand's grasp is about z)."""
 
 
+QUINTIC = (10.0, -15.0, 6.0)
+"""The rest-to-rest quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (zero velocity and acceleration at τ = 0
+and 1): its coefficients of τ³, τ⁴, τ⁵."""
+_QUINTIC_D = tuple(n * c for n, c in zip((3, 4, 5), QUINTIC))  # of s'(τ): τ², τ³, τ⁴
+_QUINTIC_DD = tuple(n * c for n, c in zip((2, 3, 4), _QUINTIC_D))  # of s''(τ): τ, τ², τ³
+
+
 def lift_profile(t: float, lift: float, duration: float) -> tuple[float, float, float]:
     """Height, vertical velocity and acceleration of a quintic rest-to-rest lift."""
     s = min(max(t / duration, 0.0), 1.0)  # a float: numpy scalar arithmetic costs ~10x more
     inside = 0.0 < t < duration
-    z = lift * (10 * s**3 - 15 * s**4 + 6 * s**5)
-    zd = lift * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration if inside else 0.0
-    zdd = lift * (60 * s - 180 * s**2 + 120 * s**3) / duration**2 if inside else 0.0
+    (a3, a4, a5), (b2, b3, b4), (c1, c2, c3) = QUINTIC, _QUINTIC_D, _QUINTIC_DD
+    z = lift * (a3 * s**3 + a4 * s**4 + a5 * s**5)
+    zd = lift * (b2 * s**2 + b3 * s**3 + b4 * s**4) / duration if inside else 0.0
+    zdd = lift * (c1 * s + c2 * s**2 + c3 * s**3) / duration**2 if inside else 0.0
     return z, zd, zdd
 
 
