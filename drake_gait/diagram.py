@@ -3,7 +3,7 @@
 Sim side: the plant with the hand, the free object and the pedestal; the tactile array, the
 object tracker, the actuators, the disturbance. Controller side, at ``controller.period``:
 GraspQualityAnalyzer → FingerGaitPlanner for the breaking finger and ManipulationController for
-the others → TorqueCommandMux; then the TorquePid at the plant's rate. The controller side sees
+the others → TorqueCommandMux; then the TorquePid at its own, faster rate. The controller side sees
 the hand's encoders, the tactile readings and the tracked pose only; its model of the hand is
 its own HandModel.
 
@@ -143,7 +143,7 @@ def _wire_paper(builder, scenario, world, tactile, desired, logged, timer):
     manipulation = builder.AddSystem(ManipulationController(
         hand, c.impedance, c.force_qp, c.object_mass, c.period, c.gait_law.normal_force, timer))
     mux = builder.AddSystem(TorqueCommandMux(c.period, timer))
-    h = plant.time_step()
+    h = c.torque_loop.period  # the motors are simulated at the loop's rate, not the plant's
     pid = builder.AddSystem(TorquePid(c.torque_loop, h))
     actuator = builder.AddSystem(ActuatorModel(scenario.actuator, h, scenario.seed))
 

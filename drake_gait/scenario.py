@@ -456,12 +456,16 @@ class ForceQpConfig:
 
 @dc.dataclass
 class TorqueLoopConfig:
-    """Joint torque tracking (§2): the TorquePid at the plant's step."""
+    """Joint torque tracking (§2): the TorquePid at its own ``period``."""
 
     kp: float = checked(1.0, non_negative)
     ki: float = checked(50.0, non_negative)
     kd: float = checked(0.0, non_negative)
     """PID gains of the torque loop on the torque error (dimensionless, 1/s, s)."""
+    period: float = checked(0.001, positive)
+    """The torque loop's step (s): 1 kHz, twice the controller's rate (§2's "higher
+    frequency"), whatever the plant's step. The simulated motors (``actuator``) step with it;
+    the plant takes their torque at its own step."""
 
 
 @dc.dataclass
@@ -481,7 +485,7 @@ class ControllerConfig:
     mass is a mass error the impedance law's integral term takes in."""
     period: float = checked(0.002, positive)
     """Control period T_s of the analyzer, the gait planner and the manipulation controller (s);
-    the joint torque loop runs at the plant's step."""
+    the joint torque loop runs faster, at ``torque_loop.period``."""
     pose_filter_gain: float = checked(0.5, within(0, 1, open_low=True))
     """α of the TwistEstimator (:mod:`drake_gait.estimation`), in (0, 1]: the share of each
     camera frame's residual, against the estimate of its capture time, that corrects the pose
@@ -574,9 +578,11 @@ class DisturbanceWindow:
 def _default_plant_config() -> MultibodyPlantConfig:
     # SAP handles the joint damping and the stiff contact implicitly; the default ("lagged")
     # is not what we measured. Hydroelastic with fallback: the rigid object on the rigid
-    # pedestal has no hydroelastic surface and falls back to point contact.
+    # pedestal has no hydroelastic surface and falls back to point contact. The step is the
+    # paper's MuJoCo step, 2 ms: the plant costs about half what it does at 1 ms, and every
+    # ``drake-gait eval`` row held its targets with it (docs/performance.md).
     return MultibodyPlantConfig(
-        time_step=0.001,
+        time_step=0.002,
         discrete_contact_approximation="sap",
         contact_model="hydroelastic_with_fallback",
     )
@@ -935,6 +941,11 @@ def validate(s: Scenario) -> None:
     _check_motion(s.task)
     p = s.plant
     _positive("plant.time_step", p.time_step)  # the sensors and controllers need a discrete plant
+    c = s.controller
+    if c.torque_loop.period > c.period:
+        raise ScenarioError(
+            f"controller.torque_loop.period: must be at most controller.period ({c.period} s; "
+            f"the torque loop runs faster than the controller), got {c.torque_loop.period}")
     _positive("plant.penetration_allowance", p.penetration_allowance)
     _positive("plant.stiction_tolerance", p.stiction_tolerance)
     _non_negative("plant.sap_near_rigid_threshold", p.sap_near_rigid_threshold)

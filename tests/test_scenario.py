@@ -28,7 +28,7 @@ def test_defaults_are_the_papers_cylinder_task():
     assert s.task.lift == 0.011 and s.task.yaw_rate == 0.2 and s.task.duration >= 66
     assert s.controller.gaits is True
     assert s.controller.object_mass == 0.5
-    assert s.plant.time_step == 0.001
+    assert s.plant.time_step == 0.002
     assert s.plant.discrete_contact_approximation == "sap"
     assert s.plant.contact_model == "hydroelastic_with_fallback"
 

@@ -24,7 +24,7 @@ from drake_gait.systems.timing import TickTimer
 
 # Layout of the memory group of the discrete state: [qdot_des_prev (3), finger]. The
 # failure count and the last tick's Q̇ are groups of their own, exported as state output ports
-# (no Python runs to read them: the run's monitor reads the count after every plant step).
+# (no Python runs to read them: the run's monitor reads the count after every simulator step).
 _QDOT = slice(0, 3)
 _FINGER = 3
 _STATE_SIZE = 4

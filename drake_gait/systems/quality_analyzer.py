@@ -89,7 +89,7 @@ class GraspQualityAnalyzer(LeafSystem):
     feedthrough, which breaks the analyzer → planner → analyzer loop. Each output is a state
     group of its own, exported with DeclareStateOutputPort, so reading one runs no Python (the
     planner, the controller and the mux read I_b every tick, the run's monitor the fault count
-    after every plant step). Before the first tick the quality is NaN. A tick with a non-finite
+    after every simulator step). Before the first tick the quality is NaN. A tick with a non-finite
     input (±inf Q̇ included; a NaN Q̇ only means "no plan") keeps the previous state and
     counts a fault.
 
