@@ -18,6 +18,7 @@ period (§6.3). Two kinds of measurement:
 """
 
 import argparse
+import copy
 import json
 import sys
 import time
@@ -44,7 +45,16 @@ CYLINDER = SCENARIOS_DIR / "cylinder.yaml"
 DEFAULT_DURATION = 10.0
 """Simulated seconds of the closed-loop benchmark."""
 CHUNK = 0.5
-"""Simulated seconds each simulator advances before the other takes its turn."""
+"""Simulated seconds each simulator advances before the next takes its turn."""
+REFERENCE_SCENE = {"time_step": 0.001, "fingertip_resolution": 0.01}
+"""The scene the real-time targets were set on: a 1 ms plant step and 10 mm fingertip meshes.
+Its plant alone gauges the machine, whatever the scene's own step and mesh."""
+REFERENCE_PLANT_FACTOR = 1.77
+"""The plant alone on REFERENCE_SCENE ran at 1.77× real time where the targets were set."""
+TARGETS = {"controller_tick_median_ms": 0.30, "controller_tick_p99_ms": 1.0,
+           "demo_wall_s": 60.0}
+"""The real-time targets on that machine (the ratio's, 0.7, needs no scaling): times scale by
+REFERENCE_PLANT_FACTOR ÷ the reference plant's factor measured in the same run."""
 
 
 def tactile_toward_axis(hand: HandModel, q: np.ndarray) -> np.ndarray:
@@ -209,20 +219,33 @@ def _held(handles, root) -> bool:
     return bool(z > world.X_WO0.translation()[2] - 0.02 and np.any(force > CONTACT_THRESHOLD))
 
 
+def reference_scene(scenario: Scenario) -> Scenario:
+    """``scenario`` on REFERENCE_SCENE's plant step and fingertip mesh (a copy)."""
+    reference = copy.deepcopy(scenario)
+    reference.plant.time_step = REFERENCE_SCENE["time_step"]
+    reference.hand.fingertip_resolution = REFERENCE_SCENE["fingertip_resolution"]
+    return reference
+
+
 def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION,
                           chunk: float = CHUNK) -> dict:
-    """The closed loop and the plant alone on ``scenario``, ``duration`` simulated seconds each,
-    advanced in alternating chunks of ``chunk`` s; wall times count AdvanceTo only.
+    """The closed loop and the plant alone on ``scenario``, and the plant alone on
+    REFERENCE_SCENE, ``duration`` simulated seconds each, advanced in turn in chunks of
+    ``chunk`` s; wall times count AdvanceTo only.
 
     Returns ``controller_tick_ms`` {median, p99, max, ticks} (the controller side alone),
     ``sensing_tick_ms`` (the simulated sensors the ticks pulled), ``realtime_factor`` (closed
     loop), ``plant_only_realtime_factor``, their ``ratio``, the build times (s) and, so that a
-    number is never read off a run that failed, ``held`` and ``gait_count`` of the closed loop.
+    number is never read off a run that failed, ``held`` and ``gait_count`` of the closed loop;
+    and the machine's gauge: ``reference_plant_realtime_factor``, the ``target_scale`` it gives
+    and the ``targets`` (TARGETS, scaled) on this machine.
     """
     runs = {}
-    for name, build in (("closed_loop", build_diagram), ("plant_only", build_hold_diagram)):
+    for name, build, scene in (("closed_loop", build_diagram, scenario),
+                               ("plant_only", build_hold_diagram, scenario),
+                               ("reference_plant", build_hold_diagram, reference_scene(scenario))):
         start = time.perf_counter()
-        simulator, handles = _build(scenario, build)
+        simulator, handles = _build(scene, build)
         runs[name] = {"simulator": simulator, "handles": handles, "wall": 0.0,
                       "build_s": time.perf_counter() - start}
     t = 0.0
@@ -237,6 +260,8 @@ def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION
     breaking = closed["handles"].loggers["breaking_finger"].FindLog(root).data()[0]
     rtf = duration / closed["wall"]
     plant_rtf = duration / plant["wall"]
+    reference_rtf = duration / runs["reference_plant"]["wall"]
+    scale = REFERENCE_PLANT_FACTOR / reference_rtf
     return {
         "duration_s": duration,
         "time_step_s": scenario.plant.time_step,
@@ -250,6 +275,9 @@ def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION
         "plant_only_wall_s": plant["wall"],
         "closed_loop_build_s": closed["build_s"],
         "plant_only_build_s": plant["build_s"],
+        "reference_plant_realtime_factor": reference_rtf,
+        "target_scale": scale,
+        "targets": {**{name: scale * value for name, value in TARGETS.items()}, "ratio": 0.7},
         "held": _held(closed["handles"], root),
         "gait_count": int(np.sum((breaking[:-1] >= 0) & (breaking[1:] != breaking[:-1]))),
     }
@@ -270,7 +298,7 @@ def format_report(results: dict) -> str:
     for name, r in results["micro"].items():
         lines.append(f"{name:<20}{r['median']:>11.4f}{r['p99']:>10.4f}{r['max']:>10.4f}")
     c = results["closed_loop"]
-    tick, sensing = c["controller_tick_ms"], c["sensing_tick_ms"]
+    tick, sensing, t = c["controller_tick_ms"], c["sensing_tick_ms"], c["targets"]
     lines += [
         "",
         f"closed loop, {c['duration_s']:g} s simulated at a {1e3 * c['time_step_s']:g} ms plant "
@@ -284,6 +312,12 @@ def format_report(results: dict) -> str:
         f"{c['plant_only_realtime_factor']:.2f}   ratio {c['ratio']:.2f}",
         f"  start-up            closed loop {c['closed_loop_build_s']:.2f} s   plant only "
         f"{c['plant_only_build_s']:.2f} s",
+        f"  this machine        the plant alone at a 1 ms step on 10 mm fingertips "
+        f"{c['reference_plant_realtime_factor']:.2f}× (the targets' machine "
+        f"{REFERENCE_PLANT_FACTOR}×): targets × {c['target_scale']:.2f}",
+        f"  targets here        tick median {t['controller_tick_median_ms']:.2f} ms   p99 "
+        f"{t['controller_tick_p99_ms']:.2f} ms   ratio {t['ratio']:.2f}   demo "
+        f"{t['demo_wall_s']:.0f} s",
     ]
     return "\n".join(lines)
 

@@ -10,7 +10,8 @@ from drake_gait import bench
 MICRO = {"planner_tick", "lp_solve", "analyzer_tick", "manipulation_tick", "qp_solve"}
 CLOSED_LOOP = {"controller_tick_ms", "sensing_tick_ms", "realtime_factor",
                "plant_only_realtime_factor", "ratio", "closed_loop_wall_s", "plant_only_wall_s",
-               "held", "gait_count", "time_step_s", "control_period_s"}
+               "held", "gait_count", "time_step_s", "control_period_s",
+               "reference_plant_realtime_factor", "target_scale", "targets"}
 
 
 def test_micro_benchmarks_time_every_piece():
@@ -32,9 +33,22 @@ def test_main_prints_json_of_both_parts(capsys):
     assert closed["time_step_s"] > 0 and closed["control_period_s"] > 0
     assert np.isclose(closed["ratio"],
                       closed["realtime_factor"] / closed["plant_only_realtime_factor"])
+    # The targets scale with the machine, gauged by the plant alone on the reference scene.
+    scale = bench.REFERENCE_PLANT_FACTOR / closed["reference_plant_realtime_factor"]
+    assert np.isclose(closed["target_scale"], scale)
+    assert closed["targets"] == {**{k: scale * v for k, v in bench.TARGETS.items()}, "ratio": 0.7}
+
+
+def test_the_reference_scene_is_the_targets_step_and_mesh_on_a_copy():
+    scenario = bench.load_scenario(bench.CYLINDER)
+    reference = bench.reference_scene(scenario)
+    assert reference.plant.time_step == 0.001 and reference.hand.fingertip_resolution == 0.01
+    assert scenario.plant.time_step == 0.002 and scenario.hand.fingertip_resolution == 0.005
+    assert reference.object == scenario.object and reference.controller == scenario.controller
 
 
 def test_main_prints_a_table(capsys):
     assert bench.main(["--duration", "0.01", "--samples", "1"]) == 0
     out = capsys.readouterr().out
     assert "controller tick" in out and "real-time factor" in out and "qp_solve" in out
+    assert "targets here" in out

@@ -143,6 +143,8 @@ def test_set_overrides_are_layered_on_the_file(tmp_path):
     (["hand.fingertip_resolution=0"], "hand.fingertip_resolution"),
     (["task.lift=-0.01"], "task.lift"),
     (["controller.torque_loop.ki=-1"], "controller.torque_loop.ki"),
+    (["controller.torque_loop.period=0"], "controller.torque_loop.period"),
+    (["controller.torque_loop.period=0.003"], "controller.torque_loop.period"),  # > T_s
     (["controller.quality.gait_rest=4"], "controller.quality.gait_rest"),
     (["controller.pose_filter_gain=0"], "controller.pose_filter_gain"),
     (["controller.impedance.error_limit=[1, 1, 1, 1, 1, -1]"], "controller.impedance.error_limit"),

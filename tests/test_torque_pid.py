@@ -16,7 +16,7 @@ from drake_gait.systems.torque_pid import (
     TorquePid,
 )
 
-H = 0.001  # the plant's step
+H = TorqueLoopConfig().period  # the torque loop's step (1 kHz)
 ACTUATOR = ActuatorConfig()
 CONTROLLER = ControllerConfig()
 
@@ -188,3 +188,20 @@ def test_mux_never_passes_a_non_finite_torque():
     dut.GetInputPort("manipulation_tau").FixValue(context, bad)
     context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
     np.testing.assert_array_equal(dut.GetOutputPort("tau_cmd").Eval(context), MANIPULATION)
+
+
+def test_the_loop_and_the_motors_step_at_the_loop_s_period_not_the_plant_s():
+    """The paper's torque loop runs faster than the controller (§2): at 1 kHz while the plant
+    steps at 2 ms, and at whatever period the scenario gives it."""
+    from drake_gait.diagram import build_diagram
+    from drake_gait.scenario import load_scenario
+
+    for period in (0.001, 0.0005):
+        scenario = load_scenario(None, [f"controller.torque_loop.period={period}"])
+        handles = build_diagram(scenario)
+        assert handles.world.plant.time_step() == scenario.plant.time_step == 0.002
+        pid = handles.diagram.GetSubsystemByName("TorquePid").GetSubsystemByName("pid")
+        motor = handles.diagram.GetSubsystemByName("ActuatorModel").GetSubsystemByName("motor_lag")
+        assert pid.time_period() == motor.time_period() == period
+        assert motor.A()[0, 0] == pytest.approx(first_order_lag_pole(ACTUATOR.time_constant,
+                                                                     period))
