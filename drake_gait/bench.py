@@ -14,7 +14,9 @@ period (§6.3). Two kinds of measurement:
   see the same machine load. The ratio of their real-time factors is the controller's overhead.
   The controller's own tick (analyzer, LP, QP, impedance, desired motion and mux, for one
   control period) is timed in-process by the run's TickTimer, and apart from it the simulated
-  sensors (tactile array, tracker) that the tick pulls.
+  sensors (tactile array, tracker) that the tick pulls. A third run, the plant alone on the
+  scene the real-time targets were set on (REFERENCE_SCENE), gauges the machine: the targets
+  are reported scaled to it.
 """
 
 import argparse
@@ -53,8 +55,10 @@ REFERENCE_PLANT_FACTOR = 1.77
 """The plant alone on REFERENCE_SCENE ran at 1.77× real time where the targets were set."""
 TARGETS = {"controller_tick_median_ms": 0.30, "controller_tick_p99_ms": 1.0,
            "demo_wall_s": 60.0}
-"""The real-time targets on that machine (the ratio's, 0.7, needs no scaling): times scale by
+"""The real-time targets' times on that machine: elsewhere they scale by
 REFERENCE_PLANT_FACTOR ÷ the reference plant's factor measured in the same run."""
+RATIO_TARGET = 0.7
+"""The closed loop's real-time factor over the plant alone's: a ratio, the same anywhere."""
 
 
 def tactile_toward_axis(hand: HandModel, q: np.ndarray) -> np.ndarray:
@@ -277,7 +281,8 @@ def closed_loop_benchmark(scenario: Scenario, duration: float = DEFAULT_DURATION
         "plant_only_build_s": plant["build_s"],
         "reference_plant_realtime_factor": reference_rtf,
         "target_scale": scale,
-        "targets": {**{name: scale * value for name, value in TARGETS.items()}, "ratio": 0.7},
+        "targets": {**{name: scale * value for name, value in TARGETS.items()},
+                    "ratio": RATIO_TARGET},
         "held": _held(closed["handles"], root),
         "gait_count": int(np.sum((breaking[:-1] >= 0) & (breaking[1:] != breaking[:-1]))),
     }

@@ -475,7 +475,7 @@ class ControllerConfig:
     all of them and every extension off). The same values serve every object (the controller
     never sees the object's shape). The measurements quoted in the sections were taken on the
     earlier hand (knuckles 7 cm off the palm's axis, 8.5 cm up, pitched 10°; CHANGELOG.md)
-    unless they say otherwise."""
+    unless they say otherwise, and all at the 1 ms plant step of before 2026-12-22."""
 
     gaits: bool = True
     """False runs the manipulation controller alone (the paper's Fig. 5a)."""
@@ -945,7 +945,7 @@ def validate(s: Scenario) -> None:
     if c.torque_loop.period > c.period:
         raise ScenarioError(
             f"controller.torque_loop.period: must be at most controller.period ({c.period} s; "
-            f"the torque loop runs faster than the controller), got {c.torque_loop.period}")
+            f"§2's torque loop is at least as fast as the controller), got {c.torque_loop.period}")
     _positive("plant.penetration_allowance", p.penetration_allowance)
     _positive("plant.stiction_tolerance", p.stiction_tolerance)
     _non_negative("plant.sap_near_rigid_threshold", p.sap_near_rigid_threshold)

@@ -36,7 +36,8 @@ def test_main_prints_json_of_both_parts(capsys):
     # The targets scale with the machine, gauged by the plant alone on the reference scene.
     scale = bench.REFERENCE_PLANT_FACTOR / closed["reference_plant_realtime_factor"]
     assert np.isclose(closed["target_scale"], scale)
-    assert closed["targets"] == {**{k: scale * v for k, v in bench.TARGETS.items()}, "ratio": 0.7}
+    assert closed["targets"] == {**{k: scale * v for k, v in bench.TARGETS.items()},
+                                 "ratio": bench.RATIO_TARGET}
 
 
 def test_the_reference_scene_is_the_targets_step_and_mesh_on_a_copy():

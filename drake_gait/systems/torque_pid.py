@@ -3,8 +3,8 @@ sensors (the sim side's ``drake_gait.sim.actuator``).
 
 The paper closes a PID loop on the joint torque "at a higher frequency" than the 500 Hz
 planner and manipulation controller. Here it runs at ``controller.torque_loop.period`` (1 kHz),
-faster than the plant's 2 ms step, so it must cost next to nothing: the PID is Drake's C++
-``LinearSystem`` (no Python runs per step).
+faster than the controller and than the plant's step (2 ms by default), so it must cost next
+to nothing: the PID is Drake's C++ ``LinearSystem`` (no Python runs per step).
 
 ``TorquePid`` is a function that builds and returns a named Drake Diagram (named like a class
 because that is how a caller uses it: ``builder.AddSystem(TorquePid(...))`` then
