@@ -514,14 +514,16 @@ def test_an_object_pressed_onto_the_pedestal_is_a_drop_that_exits_3(tmp_path, ca
     carries it: a drop 0.5 s after it landed, with every output written up to then."""
     out = tmp_path / "out"
     code = cli(["run", CYLINDER, "--out", out, "--no-recording", "--set", "task.duration=4.5",
-                "--set", "disturbance=[{start: 1.5, end: 3.5, force: [0, 0, -30]}]"])
+                "--set", "disturbance=[{start: 1.5, end: 3.5, force: [0, 0, -30]}]",
+                # The 1 ms step the height bound below was set at: at the default 2 ms the
+                # 30 N press the object 2.2 mm into the rigid pedestal, past it (a known
+                # limit, docs/performance.md).
+                "--set", "plant.time_step=0.001"])
     metrics, log = _dropped_early(capsys, out, code, "on_pedestal", recording=False)
     assert 1.5 + DROP_PEDESTAL_TIME <= metrics["drop_time_s"] < 1.5 + DROP_PEDESTAL_TIME + 0.2
     landed = log["t"] >= metrics["drop_time_s"] - DROP_PEDESTAL_TIME
-    # Back at its initial height z = 0, pressed into the rigid pedestal by the 30 N: 2.2 mm at
-    # most at the 2 ms plant step (SAP's near-rigid regime stiffens a point contact only as
-    # much as the step resolves; under 1.5 mm at 1 ms), not carried 11 mm above it.
-    assert np.abs(log["object_pose"][landed, 2]).max() < 3e-3
+    # Back at its initial height z = 0: within 1 mm above it, pressed < 1 mm into the pedestal.
+    assert np.abs(log["object_pose"][landed, 2]).max() < 1.5e-3
 
 
 def test_an_exception_in_the_loop_still_writes_the_outputs(monkeypatch, tmp_path):

@@ -205,11 +205,12 @@ def _pushed_up(overrides):
 def test_the_hand_is_solid_an_object_pushed_into_it_stops_there():
     # On a slippery cylinder (10 cm tall) 30 N up overcomes the fingertips' grip: it slides up
     # between them until it meets the palm's underside (z 0.091), and stays there.
-    z, touched = _pushed_up(["object.friction=0.1"])
+    # At the 1 ms step this bound was set at: at the default 2 ms, SAP stiffens a rigid point
+    # contact only as far as the step resolves and the 30 N press the object 4.4 mm into the
+    # palm, past the bound (a known limit, docs/performance.md).
+    z, touched = _pushed_up(["object.friction=0.1", "plant.time_step=0.001"])
     assert touched == {"palm"}
-    # Its top at the palm, pressed 4.4 mm into it by the 30 N at the 2 ms plant step (SAP
-    # stiffens a rigid point contact only as far as the step resolves; under 3 mm at 1 ms).
-    assert 0.091 - 0.05 < z < 0.091 + 0.006 - 0.05
+    assert 0.091 - 0.05 < z < 0.091 + 0.003 - 0.05  # its top at the palm, 3 mm in at most
 
 
 def test_an_object_with_edges_is_held_with_two_fingertips_on_its_corners(tmp_path):
